@@ -15,20 +15,21 @@ driver:
   # --- two-point visual control (Salvucci & Gray 2004, Perception 33:1233) ---
   # Near region ~8 m ahead (Salvucci & Gray 2004; Neumann & Deml 2011, LNCS 6777:493). Far point:
   # Salvucci & Gray allow the vanishing point, the tangent point or a lead car; tangent-point
-  # fixations lead the vehicle by ~1-2 s (Land & Lee 1994, Nature 369:742). 1.5 s here (Neumann &
-  # Deml found 0.9 s on a passenger-car highway; the shorter far point left this truck's loop
-  # without damping at 22.5 m/s, docs/participant.md "Tuning").
+  # fixations lead the vehicle by ~1-2 s (Land & Lee 1994, Nature 369:742). 1.8 s here (Neumann &
+  # Deml found 0.9 s on a passenger-car highway; shorter far points left this truck's loop, with
+  # the arm's activation lag, without damping at 22.5 m/s, docs/participant.md "Tuning").
   near_point_m: 8.0
-  far_point_time_s: 1.5
+  far_point_time_s: 1.8
   far_point_min_m: 10.0
   # Control law (Salvucci 2006, Hum Factors 48:362, Eq. 1):
   #   d(phi) = k_far d(theta_far) + k_near d(theta_near) + k_I min(theta_near, theta_nmax) dt
   # with k_far 16, k_near 4, k_I 3, theta_nmax 0.07 rad, phi the steering-wheel angle of a
   # passenger car.
-  # k_near 2 (half of Salvucci's 4): tuned here, see docs/participant.md "Tuning".
+  # k_near 2 (half of Salvucci's 4) and k_I 2 (Salvucci's 3): tuned here, see docs/participant.md
+  # "Tuning".
   k_far: 16.0
   k_near: 2.0
-  k_integral_per_s: 3.0
+  k_integral_per_s: 2.0
   # Salvucci 2006 bounds the integral input at 0.07 rad (during a lane change around an obstacle
   # the whole update, the integral included, is multiplied by avoid_gain_boost below).
   theta_near_max_rad: 0.07
@@ -63,7 +64,13 @@ driver:
   arm_stiffness_nm_per_rad: 10.0
   # Co-contraction stiffens the arm under load and time pressure (Pick & Cole 2008): +40% at load 1.
   arm_stiffness_load_gain: 0.4
-  arm_damping_nm_s_per_rad: 0.12       # arm damping ~0.05-0.2 Nm s/rad (Pick & Cole 2006)
+  # Intrinsic arm damping. The wheel evaluates it with the stiffness at 1 kHz (no delay, see
+  # schemas.HumanTorque): 0.6 Nm s/rad (tuned here) damps the wheel-arm mode at sqrt(K/J) ~ 3 Hz
+  # to zeta ~0.6 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad); 0.12 left it ringing (zeta 0.2).
+  arm_damping_nm_s_per_rad: 0.6
+  # Muscle activation dynamics: first-order lag of ~40 ms from neural command to force (Winters &
+  # Stark 1985; the activation time constant of Pick & Cole 2008's neuromuscular model).
+  activation_lag_s: 0.04
   torque_max_nm: 5.0                   # strength bound of a seated driver on a small wheel (assumed)
   # Motor noise: signal-dependent noise (Harris & Wolpert 1998, Nature 394:780) plus a floor,
   # low-pass (Ornstein-Uhlenbeck) with the time constant of arm force fluctuations (assumed).
@@ -110,9 +117,12 @@ attention:
   # between in-vehicle glances (Wierwille 1993; Horrey & Wickens 2007).
   min_road_glance_s: 1.2
   hurried_road_glance_s: 0.8           # at high time pressure (assumed)
-  # Defer a glance away while an obstacle it has seen is this close in time, or while its own
-  # lateral error is large (SEEV value of the driving task, Wickens et al. 2003; assumed values).
-  defer_obstacle_tta_s: 3.5
+  # Keep the eyes on the road (no glance away; a glance under way is cut short) from this long
+  # before the lane change around an obstacle it has seen begins until it has passed it, or while
+  # its own lateral error is large (SEEV value of the driving task, Wickens et al. 2003; assumed
+  # values). While looking away it knows where the obstacle is from its last look and the time
+  # since (the car's speed from the display).
+  defer_before_lane_change_s: 1.5
   defer_lateral_error_m: 1.5
 
 surveillance:

@@ -34,10 +34,24 @@ class WheelCommand(Message):
 
 
 class HumanTorque(Message):
-    """Muscle torque of a simulated participant on the simulated wheel (absent with hardware)."""
+    """The hands of a simulated participant on the simulated wheel (absent with hardware).
 
-    tau_h_nm: Torque
+    The torque the hands put on the wheel is
+
+        tau_h = clip(tau_h_nm + K (theta_set - theta) - B theta', +-strength_nm)
+
+    evaluated by the simulated wheel at its own integration rate: the arm's intrinsic
+    visco-elastic impedance (K, B about the set point) acts through the grip without neural
+    delay (intrinsic vs reflex muscle response, Pick & Cole 2008), while the set point and the
+    active torque come from the participant's step. K = B = 0 (the defaults) is a pure torque.
+    """
+
+    tau_h_nm: Torque = Field(description="active torque (the whole torque when K = B = 0)")
     hands_on: bool
+    arm_stiffness_nm_per_rad: Annotated[float, Field(ge=0.0, le=200.0)] = 0.0
+    arm_damping_nm_s_per_rad: Annotated[float, Field(ge=0.0, le=20.0)] = 0.0
+    arm_setpoint_rad: Annotated[float, Field(ge=-4.0, le=4.0)] = 0.0
+    strength_nm: Annotated[float, Field(ge=0.0, le=50.0)] = 50.0
     paddle_left: bool = False
     paddle_right: bool = False
     pedal: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0

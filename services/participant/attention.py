@@ -219,7 +219,9 @@ class Attention:
                     )
                     self.presses.append(Press(t_s + o.motor_time_s, cur.set_id, cur.answer))
                     self._switch(t_s, "driving")
-                elif t_s - self.t_switch >= p.gaze_shift_s + self.max_glance_s(speed_mps):
+                elif defer or t_s - self.t_switch >= p.gaze_shift_s + self.max_glance_s(speed_mps):
+                    # back to the road when the glance is as long as it tolerates, or at once
+                    # when driving needs the eyes (the set stays pending: it may look again)
                     self._switch(t_s, "driving")
 
         due = [pr for pr in self.presses if pr.t_s <= t_s + 1e-9]

@@ -113,19 +113,20 @@ class ParticipantCore(Core):
             if abs(lat) < self.track.obstacle_radius_m + VEHICLE_HALF_WIDTH_M:
                 self.exp.obstacles_hit += 1
 
-    def _defer(self, f) -> bool:
-        """Driving needs the eyes: a seen obstacle close in time, or a large lateral error."""
+    def _defer(self, f, t_s: float) -> bool:
+        """Driving needs the eyes: a seen obstacle close ahead, or a large lateral error."""
         if f is None:
             return False
-        a = self.p.attention
+        a, d = self.p.attention, self.p.driver
         if abs(self._lateral_m) > a.defer_lateral_error_m:
             return True
-        if self.steering.avoiding(f.s_m):  # no glance away during the lane change itself
-            return True
         u = max(f.speed_mps, 1.0)
+        # where the car is now, from the last look at the display and the time since
+        s_now = f.s_m + u * max(0.0, t_s - f.t_s)
         for so in self.steering.seen_obstacles:
-            ahead = so - f.s_m
-            if -10.0 <= ahead <= a.defer_obstacle_tta_s * u:
+            ahead = so - s_now
+            lead = d.avoid_ramp_in_m + a.defer_before_lane_change_s * u
+            if -d.avoid_hold_after_m <= ahead <= lead:
                 return True
         return False
 
@@ -159,7 +160,7 @@ class ParticipantCore(Core):
 
         # Attention and the surveillance task.
         presses = self.attention.step(
-            t_s, dt, load, speed, self._defer(percept), screens=self._screens
+            t_s, dt, load, speed, self._defer(percept, t_s), screens=self._screens
         )
         for pr in presses:
             out.append(
@@ -184,7 +185,8 @@ class ParticipantCore(Core):
         theta_int = self.steering.update(
             dt, percept, self.view.percept_new, watching, theta, delay, self.view.frame_interval_s
         )
-        tau = self.arm.torque(dt, theta_int, theta, rate, load)
+        arm = self.arm.command(dt, theta_int, theta, rate, load)
+        tau = self.arm.felt_nm
         self.tau_h = tau
         d = self.p.driver
         pedal = 1.0 if d.pedal_press_at_s <= t_s < d.pedal_press_at_s + d.pedal_hold_s else 0.0
@@ -193,8 +195,12 @@ class ParticipantCore(Core):
                 "driver/torque",
                 HumanTorque(
                     header=unstamped(valid=isinstance(wheel, WheelState)),
-                    tau_h_nm=float(tau),
+                    tau_h_nm=float(arm.active_nm),
                     hands_on=True,
+                    arm_stiffness_nm_per_rad=float(arm.stiffness_nm_per_rad),
+                    arm_damping_nm_s_per_rad=float(arm.damping_nm_s_per_rad),
+                    arm_setpoint_rad=float(arm.setpoint_rad),
+                    strength_nm=float(arm.strength_nm),
                     paddle_left=self._paddle[0],
                     paddle_right=self._paddle[1],
                     pedal=pedal,

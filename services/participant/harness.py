@@ -21,11 +21,18 @@ import numpy as np
 
 from masc.config import load_params
 from masc.core import Inputs
-from schemas import SurveillanceSet, TrialConfig, VehicleState, WheelState, unstamped
+from schemas import (
+    HumanTorque,
+    SurveillanceSet,
+    TrialConfig,
+    VehicleState,
+    WheelState,
+    unstamped,
+)
 from services.arbiter.params import SteeringParams
 from services.vehicle.track import Track, load_track
 from services.wheel_gateway.params import WheelGatewayParams
-from services.wheel_gateway.sim_wheel import SimWheel
+from services.wheel_gateway.sim_wheel import Hands, SimWheel
 
 from .core import ParticipantCore
 from .params import Individual, ParticipantParams
@@ -117,7 +124,8 @@ def run_loop(
     s_hint = 0.0
     script = sorted(sets, key=lambda e: e[0])
     k_set = 0
-    tau_h = 0.0
+    tau_h = tau_active = 0.0
+    hands: Hands | None = None
     lim = math.radians(steer.road_wheel_limit_deg)
     res = LoopResult(np.empty(0), np.empty(0), np.empty(0), np.empty(0), [], np.empty(0), [])
     ts, lats, taus, ths, pupils = [], [], [], [], []
@@ -148,7 +156,14 @@ def run_loop(
         inp.clear_queues()
         for key, msg in outs:
             if key == "driver/torque":
-                tau_h = msg.tau_h_nm  # type: ignore[attr-defined]
+                ht: HumanTorque = msg  # type: ignore[assignment]
+                tau_active = ht.tau_h_nm
+                hands = Hands(
+                    ht.arm_stiffness_nm_per_rad,
+                    ht.arm_damping_nm_s_per_rad,
+                    ht.arm_setpoint_rad,
+                    ht.strength_nm,
+                )
             elif key == "eyes/gaze":
                 g = msg  # GazeSample
                 pl, pr = g.pupil_left_mm, g.pupil_right_mm  # type: ignore[attr-defined]
@@ -157,7 +172,7 @@ def run_loop(
             elif key == "surveillance/response":
                 res.responses.append((t, msg.set_id, msg.answer))  # type: ignore[attr-defined]
         tau_ff = autonomy(t, wheel.theta, wheel.omega, vs.lateral_error_m) if autonomy else 0.0
-        wheel.advance(round(dt * wheel.p.internal_rate_hz), tau_h, tau_ff)
+        tau_h = wheel.advance(round(dt * wheel.p.internal_rate_hz), tau_active, tau_ff, hands)
         # Linear single-track model, semi-implicit Euler at 1 kHz.
         h = dt / 10
         for _ in range(10):

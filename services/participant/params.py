@@ -32,6 +32,7 @@ class DriverModelParams(Params):
     arm_stiffness_nm_per_rad: Pos
     arm_stiffness_load_gain: NonNeg
     arm_damping_nm_s_per_rad: NonNeg
+    activation_lag_s: Pos
     torque_max_nm: Pos
     motor_noise_nm: NonNeg
     motor_noise_fraction: NonNeg
@@ -57,7 +58,7 @@ class AttentionParams(Params):
     relaxed_glance_s: Pos
     min_road_glance_s: NonNeg
     hurried_road_glance_s: NonNeg
-    defer_obstacle_tta_s: NonNeg
+    defer_before_lane_change_s: NonNeg
     defer_lateral_error_m: Pos
 
 

@@ -19,16 +19,18 @@ The intended path is the centre line plus an avoidance offset around the obstacl
 participant has seen on the display (the preview driver's lane-change shape,
 services.driver.core.avoidance_offset).
 
-Arm (neuromuscular admittance, Pick & Cole 2008): tau_h = K (theta_int - theta) - B theta' +
-noise. The torque results from the intended minus the actual wheel angle: against an autonomy
-that turns the wheel elsewhere it grows (fights), with an autonomy that turns it where the
-participant wants it stays small (yields). Motor noise is signal-dependent (Harris & Wolpert 1998)
+Arm (neuromuscular impedance, Pick & Cole 2008): tau_h = K (theta_int - theta) - B theta' +
+noise; the wheel evaluates the impedance itself, without delay (class Arm). The torque results
+from the intended minus the actual wheel angle: against an autonomy that turns the wheel
+elsewhere it grows (fights), with an autonomy that turns it where the participant wants it stays
+small (yields). Motor noise is signal-dependent (Harris & Wolpert 1998)
 and grows with load.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -63,8 +65,25 @@ class TwoPointSteering:
         self.theta_near = 0.0
         self.theta_far = 0.0
 
-    def path_offset(self, s: float) -> float:
-        return avoidance_offset(s, self.seen_obstacles, self.p)  # type: ignore[arg-type]
+    def path_offset(self, s: float, s_car: float | None = None) -> float:
+        """Intended lateral offset at station s, as planned from the car at s_car.
+
+        The lane change around an obstacle is a change of the lane the participant steers for
+        (Salvucci & Gray 2004 model a lane change by moving the far point to the target lane):
+        until the car itself has passed the obstacle by `avoid_hold_after_m`, every point ahead
+        beyond the obstacle lies on the offset lane; the return ramp starts from where the car
+        is once it is clear. Without this, a far point 1.8 s ahead would already see the return
+        to the centre line and the car would cut back in front of the barrel."""
+        p = self.p
+        if s_car is None:
+            return avoidance_offset(s, self.seen_obstacles, p)  # type: ignore[arg-type]
+        shifted = []
+        for so in self.seen_obstacles:
+            clear = so + p.avoid_hold_after_m
+            if s_car < clear and s >= so:
+                return p.avoid_offset_m  # not yet past it: hold the offset lane
+            shifted.append(so)
+        return avoidance_offset(s, shifted, p)  # type: ignore[arg-type]
 
     def visual_angles(self, f: Frame) -> tuple[float, float]:
         """(theta_near, theta_far): directions of the near and far points from the heading."""
@@ -73,7 +92,7 @@ class TwoPointSteering:
         out = []
         for d in (p.near_point_m, d_far):
             s = f.s_m + d
-            px, py = self.track.offset_point(s, self.path_offset(s))
+            px, py = self.track.offset_point(s, self.path_offset(s, f.s_m))
             out.append(_wrap(math.atan2(py - f.y_m, px - f.x_m) - f.yaw_rad))
         return out[0], out[1]
 
@@ -118,12 +137,12 @@ class TwoPointSteering:
                 dphi += p.k_far * (tf - self._prev[1]) + p.k_near * (tn - self._prev[0])
             self._prev = (tn, tf)
             self.theta_near, self.theta_far = tn, tf
+        avoiding = percept is not None and self.avoiding(percept.s_m)
         if watching and self._prev is not None:
             tn = self._prev[0]
             lim = p.theta_near_max_rad
             dphi += p.k_integral_per_s * min(max(tn, -lim), lim) * dt
         gain = self.adapted_gain(speed, delay_s, frame_interval_s)
-        avoiding = percept is not None and self.avoiding(percept.s_m)
         if avoiding:
             gain *= p.avoid_gain_boost
         # Human steering rate is bounded (evasive manoeuvres, Breuer 1998): the change of the
@@ -138,8 +157,28 @@ class TwoPointSteering:
         return self.theta_int
 
 
+@dataclass(frozen=True)
+class ArmCommand:
+    """What the arm puts on the rim (schemas.HumanTorque): an active torque and an impedance about
+    the intended angle, evaluated by the wheel itself (see Arm)."""
+
+    active_nm: float
+    stiffness_nm_per_rad: float
+    damping_nm_s_per_rad: float
+    setpoint_rad: float
+    strength_nm: float
+
+
 class Arm:
-    """Spring-damper arm with signal-dependent, load-dependent motor noise (Ornstein-Uhlenbeck)."""
+    """Visco-elastic arm about the intended angle, with signal-dependent, load-dependent motor
+    noise (Ornstein-Uhlenbeck).
+
+    The arm's intrinsic stiffness and damping act through the grip without neural delay (the
+    intrinsic muscle response, as opposed to the delayed reflex response, Pick & Cole 2008), so
+    they are handed to the wheel as an impedance (K, B, set point) that the wheel evaluates at its
+    own rate; only the set point (the intended angle) and the active torque (the noise) come from
+    this step. Fed back through the ~20 ms of the bus loop instead, the same spring would act as
+    negative damping (about K x delay) on the wheel-arm mode and make it chatter."""
 
     def __init__(self, p: DriverModelParams, ind: Individual, rng: np.random.Generator) -> None:
         self.p = p
@@ -148,17 +187,37 @@ class Arm:
         self.rng = rng
         self.noise = 0.0
         self.spring_nm = 0.0  # K (theta_int - theta): the torque it holds against the wheel
+        self.felt_nm = 0.0  # the whole torque of its hands at the last felt wheel state
+        self._eq: list[float] | None = None  # the arm's equilibrium through two activation lags
+        self.equilibrium_rate = 0.0  # its rate (rad/s)
 
-    def torque(self, dt: float, theta_int: float, theta: float, rate: float, load: float) -> float:
+    def command(
+        self, dt: float, theta_int: float, theta: float, rate: float, load: float
+    ) -> ArmCommand:
         p = self.p
         k = self.k * (1.0 + p.arm_stiffness_load_gain * load)
-        self.spring_nm = k * (theta_int - theta)
-        cmd = self.spring_nm - p.arm_damping_nm_s_per_rad * rate
+        b = p.arm_damping_nm_s_per_rad
+        # The intended angle changes in steps (one per percept); the arm's equilibrium follows it
+        # smoothly through the muscle's excitation and activation lags (two first-order lags).
+        if self._eq is None:
+            self._eq = [theta_int, theta_int]
+        a_lag = min(1.0, dt / p.activation_lag_s)
+        prev = self._eq[1]
+        self._eq[0] += (theta_int - self._eq[0]) * a_lag
+        self._eq[1] += (self._eq[0] - self._eq[1]) * a_lag
+        eq = self._eq[1]
+        self.equilibrium_rate = (eq - prev) / dt if dt > 0.0 else 0.0
+        # Impedance about a moving equilibrium (Hogan 1984): the damping acts on the wheel's rate
+        # relative to the equilibrium's, so the arm does not brake its own steering.
+        ff = b * self.equilibrium_rate
+        self.spring_nm = k * (eq - theta)
+        cmd = self.spring_nm + ff - b * rate
         sd = (p.motor_noise_nm + p.motor_noise_fraction * abs(cmd)) * self.noise_scale
         sd *= 1.0 + p.motor_noise_load_gain * load
         a = math.exp(-dt / p.motor_noise_tau_s)
         self.noise = a * self.noise + sd * math.sqrt(1.0 - a * a) * float(
             self.rng.standard_normal()
         )
-        tau = cmd + self.noise
-        return min(max(tau, -p.torque_max_nm), p.torque_max_nm)
+        lim = p.torque_max_nm
+        self.felt_nm = min(max(cmd + self.noise, -lim), lim)
+        return ArmCommand(ff + self.noise, k, b, eq, lim)

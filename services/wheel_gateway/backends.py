@@ -34,7 +34,7 @@ from .g29 import (
     torque_to_ff_level,
 )
 from .params import CanSensorParams, G29Params, WheelGatewayParams
-from .sim_wheel import ShaftTorqueSensor, SimWheel
+from .sim_wheel import Hands, ShaftTorqueSensor, SimWheel
 
 
 @dataclass(frozen=True)
@@ -87,21 +87,26 @@ class SimulatedWheelBackend(WheelBackend):
     def set_driver_input(self, human: HumanTorque | None) -> None:
         self.human = human
 
-    def _hands(self) -> tuple[float, bool, bool, float]:
+    def _hands(self) -> tuple[float, Hands | None, bool, bool, float]:
         h = self.human
-        if h is None:
-            return 0.0, False, False, 0.0
-        tau_h = float(h.tau_h_nm) if h.hands_on else 0.0
-        return tau_h, bool(h.paddle_left), bool(h.paddle_right), float(h.pedal)
+        if h is None or not h.hands_on:
+            left, right = (bool(h.paddle_left), bool(h.paddle_right)) if h else (False, False)
+            return 0.0, None, left, right, float(h.pedal) if h else 0.0
+        k, b = h.arm_stiffness_nm_per_rad, h.arm_damping_nm_s_per_rad
+        hands = Hands(k, b, h.arm_setpoint_rad, h.strength_nm)
+        return float(h.tau_h_nm), hands, bool(h.paddle_left), bool(h.paddle_right), float(h.pedal)
 
     def read(self, t_s: float) -> WheelReading:
-        tau_h, left, right, pedal = self._hands()
+        tau_active, hands, left, right, pedal = self._hands()
+        w = self.wheel
+        tau_h = hands.torque(tau_active, w.theta, w.omega) if hands else tau_active
         if self.t is None:
             self.t = float(t_s)
         else:
             n = round((t_s - self.t) * self.p.internal_rate_hz)
             if n > 0:
-                self.wheel.advance(min(n, self.p.max_substeps_per_read), tau_h, self.tau_ff)
+                n_run = min(n, self.p.max_substeps_per_read)
+                tau_h = w.advance(n_run, tau_active, self.tau_ff, hands)
                 self.t += n / self.p.internal_rate_hz
         return WheelReading(
             angle_rad=float(self.wheel.theta),

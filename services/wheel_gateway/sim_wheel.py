@@ -9,11 +9,16 @@ tau_stop is a one-sided spring/damper beyond the +-90 deg operating range of the
 testbed's G29 (spec section 1); it only ever pushes back toward the range. The model is integrated
 with semi-implicit (symplectic) Euler at internal_rate_hz (1 kHz), torques held over each step.
 Parameters and their sources: config/wheel_gateway.yaml (sim_wheel).
+
+A simulated participant's hands (`Hands`, from schemas.HumanTorque) are part of this mechanical
+system: their impedance is evaluated at every internal step, as the arm's intrinsic stiffness and
+damping act on a real rim without any neural or bus delay.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -22,6 +27,25 @@ from .params import SimWheelParams, TorqueSensorParams
 #: Second entry of the seed sequence of the sensor noise: keeps this stream independent of every
 #: other stream derived from the same trial seed.
 SENSOR_STREAM = 0x57484C53  # "WHLS"
+
+
+@dataclass(frozen=True)
+class Hands:
+    """Hands on the rim: tau_h = clip(tau_active + K (theta_set - theta) - B theta', +-strength)
+    (schemas.HumanTorque)."""
+
+    stiffness_nm_per_rad: float = 0.0
+    damping_nm_s_per_rad: float = 0.0
+    setpoint_rad: float = 0.0
+    strength_nm: float = 50.0
+
+    def torque(self, tau_active_nm: float, theta: float, omega: float) -> float:
+        t = (
+            tau_active_nm
+            + self.stiffness_nm_per_rad * (self.setpoint_rad - theta)
+            - self.damping_nm_s_per_rad * omega
+        )
+        return min(max(t, -self.strength_nm), self.strength_nm)
 
 
 class SimWheel:
@@ -49,14 +73,23 @@ class SimWheel:
         net = tau_h + tau_ff - p.damping_nm_s_per_rad * omega - friction
         return (net + self.stop_torque(theta, omega)) / p.inertia_kg_m2
 
-    def advance(self, n_substeps: int, tau_h_nm: float, tau_ff_nm: float) -> None:
-        """Integrate n internal steps with the torques held constant (zero-order hold)."""
+    def advance(
+        self, n_substeps: int, tau_h_nm: float, tau_ff_nm: float, hands: Hands | None = None
+    ) -> float:
+        """Integrate n internal steps with the torques held constant (zero-order hold).
+
+        With `hands` the human torque is the hands' impedance law, evaluated at every internal
+        step (no delay); returns the human torque of the last step."""
         h = self.h
         th, om = self.theta, self.omega
+        tau_h = float(tau_h_nm)
         for _ in range(max(0, int(n_substeps))):
-            om += h * self.accel(th, om, tau_h_nm, tau_ff_nm)
+            if hands is not None:
+                tau_h = hands.torque(tau_h_nm, th, om)
+            om += h * self.accel(th, om, tau_h, tau_ff_nm)
             th += h * om
         self.theta, self.omega = th, om
+        return tau_h if hands is None else hands.torque(tau_h_nm, th, om)
 
     def energy(self) -> float:
         """Kinetic energy plus the end-stop spring's potential energy (J)."""

@@ -66,19 +66,22 @@ def test_torque_grows_with_disagreement() -> None:
 
 
 def test_yields_to_an_agreeing_autonomy() -> None:
-    """An autonomy that moves the wheel where the participant wants it (here: a copy of the
-    participant's own steering) leaves it little to push: less torque than against a fixed
-    wheel-centring autonomy."""
+    """An autonomy that turns the wheel the way the participant steers by itself (its own solo
+    wheel angle as the reference) leaves it little to push; the same autonomy offset by 0.15 rad
+    is fought with several times the torque."""
+    solo = run_loop(_cfg(), 30.0, 12.5)
 
-    def centring(t: float, th: float, om: float, lat: float) -> float:
-        return 1.8 * (0.0 - th)
+    def autonomy(offset_rad: float):
+        def pd(t: float, th: float, om: float, lat: float) -> float:
+            ref = float(np.interp(t, solo.t_s, solo.wheel_angle_rad)) + offset_rad
+            return 1.8 * (ref - th) - 0.05 * om
 
-    def helping(t: float, th: float, om: float, lat: float) -> float:
-        return -0.3 * lat  # small push back towards the centre line, the participant's goal
+        return pd
 
-    fight = run_loop(_cfg(), 30.0, 12.5, autonomy=centring)
-    agree = run_loop(_cfg(), 30.0, 12.5, autonomy=helping)
-    assert _mean_abs(agree.tau_h_nm[agree.t_s > 10]) < _mean_abs(fight.tau_h_nm[fight.t_s > 10])
+    agree = run_loop(_cfg(), 30.0, 12.5, autonomy=autonomy(0.0))
+    fight = run_loop(_cfg(), 30.0, 12.5, autonomy=autonomy(0.15))
+    late = agree.t_s > 10
+    assert 3.0 * _mean_abs(agree.tau_h_nm[late]) < _mean_abs(fight.tau_h_nm[late])
 
 
 def test_slow_display_refresh_raises_tracking_error() -> None:
@@ -276,3 +279,80 @@ def test_answers_follow_what_the_screen_shows(tmp_path) -> None:
     answered = [o for o in oc if o.answer is not None]
     assert len(answered) >= 8
     assert sum(o.correct for o in answered) / len(answered) >= 0.6
+
+
+def test_avoidance_holds_the_offset_lane_until_the_car_has_passed() -> None:
+    """The lane change moves the lane it steers for: while the car has not passed the obstacle,
+    points beyond the obstacle (the far point) lie on the offset lane; once it is clear, the
+    return ramp starts."""
+    from masc.config import load_params
+    from services.arbiter.params import SteeringParams
+    from services.participant.steering import TwoPointSteering
+    from services.vehicle.track import load_track
+
+    d = P.driver
+    ind = Individual.draw(P, "default", 0)
+    st = TwoPointSteering(d, ind, load_track("1"), load_params("steering", SteeringParams))
+    so = 300.0
+    st.seen_obstacles.append(so)
+    far = so + d.avoid_hold_after_m + 10.0  # on the return ramp of the plain path shape
+    assert abs(st.path_offset(far)) < d.avoid_offset_m  # the fixed shape already returns
+    assert st.path_offset(far, s_car=so - 20.0) == d.avoid_offset_m  # not yet past: hold
+    assert abs(st.path_offset(far, s_car=so + d.avoid_hold_after_m + 1.0)) < d.avoid_offset_m
+
+
+def test_a_seen_obstacle_cuts_a_glance_away_short() -> None:
+    """Looking at the surveillance screen while the car nears an obstacle it saw: it knows where
+    the obstacle is from its last look and the time since, and looks back before the lane change
+    begins, although no new road frame has come in."""
+    core = ParticipantCore(_cfg(obstacles=True, track="1"))
+    so = core.track.obstacles_s[0]
+    u = 12.5
+    s0 = so - 85.0  # seen (within the 90 m preview), lane change starts 60 m before it
+    x, y, yaw, _ = core.track.at(s0)
+    vs = VehicleState(
+        header=unstamped(),
+        x_m=x,
+        y_m=y,
+        z_m=0.0,
+        yaw_rad=yaw,
+        pitch_rad=0.0,
+        roll_rad=0.0,
+        u_mps=u,
+        v_mps=0.0,
+        r_radps=0.0,
+        ax_mps2=0.0,
+        ay_mps2=0.0,
+        road_wheel_angle_rad=0.0,
+        s_m=s0,
+        lateral_error_m=0.0,
+        heading_error_rad=0.0,
+        wheel_loads_n=[1.0] * 4,
+        liftoff=False,
+        rollover=False,
+        on_road=True,
+        finished=False,
+        distance_m=0.0,
+    )
+    inp = Inputs(core.inputs)
+    inp.deliver("vehicle/state", vs, 0.0)
+    for k in range(60):  # 0.6 s on the road, frames taken in
+        core.step(0.01 * k, inp)
+    assert so in core.steering.seen_obstacles
+    f = core.view.percept
+    assert f is not None
+    lead = P.driver.avoid_ramp_in_m + P.attention.defer_before_lane_change_s * u
+    t_defer = f.t_s + (so - f.s_m - lead) / u  # the car (by its reckoning) reaches the lead
+    assert not core._defer(f, t_defer - 0.1)
+    assert core._defer(f, t_defer + 0.1)
+
+    # a glance under way is cut short by it, the set staying pending
+    att = core.attention
+    att.on_screen(10.0, [_sets(6.5, 7.0)[0][1]], 0.0)
+    t = 10.0
+    while att.target != "surveillance" and t < 13.0:
+        att.step(t, 0.01, 0.0, u, False)
+        t += 0.01
+    assert att.target == "surveillance"
+    att.step(t + 0.3, 0.01, 0.0, u, True)
+    assert att.target == "driving" and att.task_active()

@@ -11,7 +11,7 @@ from masc.config import load_params
 from schemas import HumanTorque, unstamped
 from services.wheel_gateway.backends import SimulatedWheelBackend
 from services.wheel_gateway.params import SimWheelParams, TorqueSensorParams, WheelGatewayParams
-from services.wheel_gateway.sim_wheel import ShaftTorqueSensor, SimWheel
+from services.wheel_gateway.sim_wheel import Hands, ShaftTorqueSensor, SimWheel
 
 PARAMS = load_params("wheel_gateway", WheelGatewayParams)
 W: SimWheelParams = PARAMS.sim_wheel
@@ -178,3 +178,64 @@ def test_hands_free_slam_at_motor_peak_overshoots_less_than_3_deg():
         wheel.advance(STEP, 0.0, PARAMS.envelope.tau_ff_max_nm)
         peak = max(peak, wheel.theta)
     assert W.end_stop_deg < math.degrees(peak) < W.end_stop_deg + 3.0
+
+
+def test_hands_impedance_holds_the_wheel_at_its_set_point_against_a_torque():
+    """Hands with stiffness K about a set point: the wheel settles where K (set - theta) balances
+    the motor torque (static equilibrium), and the last returned torque is the hands' torque."""
+    wheel = SimWheel(W)
+    hands = Hands(stiffness_nm_per_rad=10.0, damping_nm_s_per_rad=0.6, setpoint_rad=0.2)
+    tau_ff = 0.5
+    for _ in range(300):
+        tau = wheel.advance(STEP, 0.0, tau_ff, hands)
+    # friction only shifts the rest point inside its dead band F_c / K
+    assert wheel.theta == pytest.approx(0.2 + tau_ff / 10.0, abs=W.coulomb_friction_nm / 10.0)
+    assert abs(wheel.omega) < 1e-3
+    assert tau == pytest.approx(-tau_ff, abs=W.coulomb_friction_nm + 1e-3)
+
+
+def test_hands_impedance_at_the_wheel_rate_is_damped_where_a_delayed_spring_rings():
+    """A stiff, lightly damped arm on the rim: evaluated at every internal step it settles a step
+    of the set point; fed back with a 20 ms delay (the bus loop) the same spring and damper act
+    as negative damping and the wheel keeps ringing."""
+    k, b, step = 10.0, 0.12, 0.3
+    direct = SimWheel(W)
+    hands = Hands(k, b, step)
+    delayed = SimWheel(W)
+    history = [(0.0, 0.0)] * 3  # (theta, omega) seen 2 steps (20 ms) ago
+    err_direct, err_delayed = [], []
+    for _ in range(400):
+        direct.advance(STEP, 0.0, 0.0, hands)
+        th, om = history[0]
+        delayed.advance(STEP, k * (step - th) - b * om, 0.0)
+        history = history[1:] + [(delayed.theta, delayed.omega)]
+        err_direct.append(abs(direct.theta - step))
+        err_delayed.append(abs(delayed.theta - step))
+    late = slice(300, 400)  # after 3 s
+    assert max(err_direct[late]) < 0.01
+    assert max(err_delayed[late]) > 5 * max(err_direct[late])
+
+
+def test_hands_strength_bounds_the_torque():
+    hands = Hands(stiffness_nm_per_rad=100.0, setpoint_rad=1.0, strength_nm=5.0)
+    assert hands.torque(0.0, 0.0, 0.0) == 5.0
+    assert hands.torque(-20.0, 1.0, 0.0) == -5.0
+
+
+def test_backend_applies_the_hands_impedance_of_the_driver_message():
+    quiet = PARAMS.model_copy(
+        update={"torque_sensor": TorqueSensorParams(noise_std_nm=0.0, quantum_nm=0.0)}
+    )
+    b = SimulatedWheelBackend(quiet, seed=1)
+    b.read(0.0)
+    b.set_driver_input(
+        human(
+            0.0, arm_stiffness_nm_per_rad=10.0, arm_damping_nm_s_per_rad=0.6, arm_setpoint_rad=0.3
+        )
+    )
+    r = None
+    for k in range(1, 201):
+        r = b.read(0.01 * k)
+    assert r is not None and r.angle_rad == pytest.approx(0.3, abs=0.01)
+    # the sensor reads the hands' torque, which the spring has relaxed
+    assert abs(r.tau_h_nm) < 0.06
