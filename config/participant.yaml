@@ -65,9 +65,11 @@ driver:
   # Co-contraction stiffens the arm under load and time pressure (Pick & Cole 2008): +40% at load 1.
   arm_stiffness_load_gain: 0.4
   # Intrinsic arm damping. The wheel evaluates it with the stiffness at 1 kHz (no delay, see
-  # schemas.HumanTorque): 0.6 Nm s/rad (tuned here) damps the wheel-arm mode at sqrt(K/J) ~ 3 Hz
-  # to zeta ~0.6 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad); 0.12 left it ringing (zeta 0.2).
-  arm_damping_nm_s_per_rad: 0.6
+  # schemas.HumanTorque): 0.3 Nm s/rad (tuned here) damps the wheel-arm mode at sqrt(K/J) ~ 3 Hz
+  # to zeta ~0.4 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad); 0.12 left it ringing (zeta 0.2);
+  # 0.6 slowed the wheel the NMPC turns so much that its servo model no longer held and the car
+  # weaved (lane error 2.4 m vs 1.0 m with the NMPC, track 2; docs/participant.md).
+  arm_damping_nm_s_per_rad: 0.3
   # Muscle activation dynamics: first-order lag of ~40 ms from neural command to force (Winters &
   # Stark 1985; the activation time constant of Pick & Cole 2008's neuromuscular model).
   activation_lag_s: 0.04
