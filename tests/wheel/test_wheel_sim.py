@@ -208,7 +208,7 @@ def test_hands_impedance_at_the_wheel_rate_is_damped_where_a_delayed_spring_ring
         direct.advance(STEP, 0.0, 0.0, hands)
         th, om = history[0]
         delayed.advance(STEP, k * (step - th) - b * om, 0.0)
-        history = history[1:] + [(delayed.theta, delayed.omega)]
+        history = [*history[1:], (delayed.theta, delayed.omega)]
         err_direct.append(abs(direct.theta - step))
         err_delayed.append(abs(delayed.theta - step))
     late = slice(300, 400)  # after 3 s
