@@ -116,17 +116,9 @@ def bench_arbiter(seconds: float = 10.0) -> dict:
                     t = (time.monotonic_ns() - t0) / 1e9
                     wheel_bus.publish(
                         "wheel/state",
-                        WheelState(
-                            header=unstamped(),
+                        WheelState.neutral(
                             angle_rad=0.01 * np.sin(t),
-                            rate_radps=0.0,
                             tau_h_nm=0.3 * np.sin(2 * t),
-                            tau_ff_applied_nm=0.0,
-                            engaged=True,
-                            watchdog_tripped=False,
-                            paddle_left=False,
-                            paddle_right=False,
-                            pedal=0.0,
                             backend="bench",
                         ),
                         t,

@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
-from .base import Message, NonNeg
+from .base import Message, NonNeg, unstamped
 
 Angle = Annotated[float, Field(ge=-10.0, le=10.0)]
 
@@ -37,6 +37,25 @@ class VehicleState(Message):
     on_road: bool
     finished: bool
     distance_m: NonNeg = Field(description="distance travelled since the start")
+
+    @classmethod
+    def neutral(cls, **fields: Any) -> VehicleState:
+        """A state on the road, level, with no slip, acceleration, steering or tyre loads,
+        unstamped; `fields` set what matters (pose, speed, station...). For scripted inputs of
+        harnesses, benchmarks and tests; validated like any message."""
+        base: dict[str, Any] = {
+            n: 0.0 for n, f in cls.model_fields.items() if f.annotation is float
+        }
+        base.update(
+            header=unstamped(),
+            wheel_loads_n=[0.0] * 4,
+            liftoff=False,
+            rollover=False,
+            on_road=True,
+            finished=False,
+        )
+        base.update(fields)
+        return cls.model_validate(base)
 
 
 VehicleEventKind = Literal[

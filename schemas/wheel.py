@@ -2,11 +2,11 @@
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Any
 
 from pydantic import Field
 
-from .base import Message
+from .base import Message, unstamped
 
 Torque = Annotated[float, Field(ge=-50.0, le=50.0)]
 
@@ -24,6 +24,26 @@ class WheelState(Message):
     paddle_right: bool = Field(description="right (red) paddle: 'danger'")
     pedal: Annotated[float, Field(ge=0.0, le=1.0)]
     backend: Annotated[str, Field(max_length=32)]
+
+    @classmethod
+    def neutral(cls, **fields: Any) -> WheelState:
+        """An engaged wheel at rest in the centre with no torque and nothing pressed, unstamped;
+        `fields` set what matters. For scripted inputs of harnesses, benchmarks and tests."""
+        base: dict[str, Any] = dict(
+            header=unstamped(),
+            angle_rad=0.0,
+            rate_radps=0.0,
+            tau_h_nm=0.0,
+            tau_ff_applied_nm=0.0,
+            engaged=True,
+            watchdog_tripped=False,
+            paddle_left=False,
+            paddle_right=False,
+            pedal=0.0,
+            backend="sim",
+        )
+        base.update(fields)
+        return cls.model_validate(base)
 
 
 class WheelCommand(Message):

@@ -27,7 +27,6 @@ from schemas import (
     TrialConfig,
     VehicleState,
     WheelState,
-    unstamped,
 )
 from services.arbiter.params import SteeringParams
 from services.vehicle.track import Track, load_track
@@ -75,28 +74,20 @@ def _state(
 ) -> tuple[VehicleState, float]:
     s, lat, psi_c = track.project(x, y, s_hint)
     he = math.atan2(math.sin(psi - psi_c), math.cos(psi - psi_c))
-    return VehicleState(
-        header=unstamped(),
+    return VehicleState.neutral(
         x_m=x,
         y_m=y,
-        z_m=0.0,
         yaw_rad=psi,
-        pitch_rad=0.0,
-        roll_rad=0.0,
         u_mps=u,
         v_mps=v,
         r_radps=r,
-        ax_mps2=0.0,
         ay_mps2=u * r,
         road_wheel_angle_rad=delta,
         s_m=s,
         lateral_error_m=lat,
         heading_error_rad=he,
         wheel_loads_n=[6000.0] * 4,
-        liftoff=False,
-        rollover=False,
         on_road=abs(lat) < track.half_width_m,
-        finished=False,
         distance_m=u * t,
     ), s
 
@@ -134,17 +125,10 @@ def run_loop(
         t = k * dt
         delta = min(max(wheel.theta / steer.steering_ratio, -lim), lim)
         vs, s_hint = _state(t, x, y, psi, u, v, r, delta, track, s_hint)
-        ws = WheelState(
-            header=unstamped(),
+        ws = WheelState.neutral(
             angle_rad=max(-4.0, min(4.0, wheel.theta)),
             rate_radps=max(-100.0, min(100.0, wheel.omega)),
             tau_h_nm=tau_h,
-            tau_ff_applied_nm=0.0,
-            engaged=True,
-            watchdog_tripped=False,
-            paddle_left=False,
-            paddle_right=False,
-            pedal=0.0,
             backend="harness",
         )
         inp.deliver("vehicle/state", vs, t)
@@ -157,13 +141,7 @@ def run_loop(
         for key, msg in outs:
             if key == "driver/torque":
                 ht: HumanTorque = msg  # type: ignore[assignment]
-                tau_active = ht.tau_h_nm
-                hands = Hands(
-                    ht.arm_stiffness_nm_per_rad,
-                    ht.arm_damping_nm_s_per_rad,
-                    ht.arm_setpoint_rad,
-                    ht.strength_nm,
-                )
+                tau_active, hands = ht.tau_h_nm, Hands.of(ht)
             elif key == "eyes/gaze":
                 g = msg  # GazeSample
                 pl, pr = g.pupil_left_mm, g.pupil_right_mm  # type: ignore[attr-defined]

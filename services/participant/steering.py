@@ -75,15 +75,11 @@ class TwoPointSteering:
         is once it is clear. Without this, a far point 1.8 s ahead would already see the return
         to the centre line and the car would cut back in front of the barrel."""
         p = self.p
-        if s_car is None:
-            return avoidance_offset(s, self.seen_obstacles, p)  # type: ignore[arg-type]
-        shifted = []
-        for so in self.seen_obstacles:
-            clear = so + p.avoid_hold_after_m
-            if s_car < clear and s >= so:
-                return p.avoid_offset_m  # not yet past it: hold the offset lane
-            shifted.append(so)
-        return avoidance_offset(s, shifted, p)  # type: ignore[arg-type]
+        if s_car is not None and any(
+            so <= s and s_car < so + p.avoid_hold_after_m for so in self.seen_obstacles
+        ):
+            return p.avoid_offset_m  # not yet past it: hold the offset lane
+        return avoidance_offset(s, self.seen_obstacles, p)  # type: ignore[arg-type]
 
     def visual_angles(self, f: Frame) -> tuple[float, float]:
         """(theta_near, theta_far): directions of the near and far points from the heading."""

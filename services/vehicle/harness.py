@@ -18,18 +18,8 @@ from .core import VehicleCore
 
 def wheel_state(angle_rad: float, valid: bool = True) -> WheelState:
     """A wheel-gateway reading with the given hand-wheel angle (positive = left)."""
-    return WheelState(
-        header=schemas.unstamped(valid=valid),
-        angle_rad=float(angle_rad),
-        rate_radps=0.0,
-        tau_h_nm=0.0,
-        tau_ff_applied_nm=0.0,
-        engaged=True,
-        watchdog_tripped=False,
-        paddle_left=False,
-        paddle_right=False,
-        pedal=0.0,
-        backend="scripted",
+    return WheelState.neutral(
+        header=schemas.unstamped(valid=valid), angle_rad=float(angle_rad), backend="scripted"
     )
 
 

@@ -87,17 +87,10 @@ class SimulatedWheelBackend(WheelBackend):
     def set_driver_input(self, human: HumanTorque | None) -> None:
         self.human = human
 
-    def _hands(self) -> tuple[float, Hands | None, bool, bool, float]:
-        h = self.human
-        if h is None or not h.hands_on:
-            left, right = (bool(h.paddle_left), bool(h.paddle_right)) if h else (False, False)
-            return 0.0, None, left, right, float(h.pedal) if h else 0.0
-        k, b = h.arm_stiffness_nm_per_rad, h.arm_damping_nm_s_per_rad
-        hands = Hands(k, b, h.arm_setpoint_rad, h.strength_nm)
-        return float(h.tau_h_nm), hands, bool(h.paddle_left), bool(h.paddle_right), float(h.pedal)
-
     def read(self, t_s: float) -> WheelReading:
-        tau_active, hands, left, right, pedal = self._hands()
+        h = self.human  # None: stale or absent, hands off
+        hands = Hands.of(h) if h is not None and h.hands_on else None
+        tau_active = float(h.tau_h_nm) if h is not None and hands is not None else 0.0
         w = self.wheel
         tau_h = hands.torque(tau_active, w.theta, w.omega) if hands else tau_active
         if self.t is None:
@@ -112,9 +105,9 @@ class SimulatedWheelBackend(WheelBackend):
             angle_rad=float(self.wheel.theta),
             rate_radps=float(self.wheel.omega),
             tau_h_nm=self.sensor.read(tau_h),
-            paddle_left=left,
-            paddle_right=right,
-            pedal=pedal,
+            paddle_left=h is not None and h.paddle_left,
+            paddle_right=h is not None and h.paddle_right,
+            pedal=float(h.pedal) if h is not None else 0.0,
         )
 
     def apply(self, tau_ff_nm: float, t_s: float) -> None:

@@ -22,6 +22,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from schemas import HumanTorque
+
 from .params import SimWheelParams, TorqueSensorParams
 
 #: Second entry of the seed sequence of the sensor noise: keeps this stream independent of every
@@ -38,6 +40,11 @@ class Hands:
     damping_nm_s_per_rad: float = 0.0
     setpoint_rad: float = 0.0
     strength_nm: float = 50.0
+
+    @classmethod
+    def of(cls, h: HumanTorque) -> Hands:
+        k, b = h.arm_stiffness_nm_per_rad, h.arm_damping_nm_s_per_rad
+        return cls(k, b, h.arm_setpoint_rad, h.strength_nm)
 
     def torque(self, tau_active_nm: float, theta: float, omega: float) -> float:
         t = (

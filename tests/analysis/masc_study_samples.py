@@ -94,18 +94,13 @@ def write_trial_log(path: Path, participant: str, condition: str, trial_index: i
             s = 10.0 * t
             e = 2.0 * np.exp(-(((s - 100.0) / 12.0) ** 2)) + 0.1 * np.sin(0.05 * s)
             lt = int(t * 1e9)
-            log.write("vehicle/state", schemas.VehicleState(
-                header=header(k + 1, t, "vehicle"), x_m=s, y_m=e, z_m=0.5, yaw_rad=0.0,
-                pitch_rad=0.0, roll_rad=0.0, u_mps=10.0, v_mps=0.0, r_radps=0.0, ax_mps2=0.0,
-                ay_mps2=0.0, road_wheel_angle_rad=0.0, s_m=s, lateral_error_m=float(e),
-                heading_error_rad=0.0, wheel_loads_n=[6e3, 6e3, 7e3, 7e3], liftoff=False,
-                rollover=False, on_road=True, finished=False, distance_m=s,
+            log.write("vehicle/state", schemas.VehicleState.neutral(
+                header=header(k + 1, t, "vehicle"), x_m=s, y_m=e, z_m=0.5, u_mps=10.0, s_m=s,
+                lateral_error_m=float(e), wheel_loads_n=[6e3, 6e3, 7e3, 7e3], distance_m=s,
             ), lt)  # fmt: skip
             tau = 0.8 if abs(s - 100) < 20 else 0.1
-            log.write("wheel/state", schemas.WheelState(
-                header=header(k + 1, t, "wheel_gateway"), angle_rad=0.0, rate_radps=0.0,
-                tau_h_nm=tau, tau_ff_applied_nm=0.1, engaged=True, watchdog_tripped=False,
-                paddle_left=False, paddle_right=False, pedal=0.0, backend="sim",
+            log.write("wheel/state", schemas.WheelState.neutral(
+                header=header(k + 1, t, "wheel_gateway"), tau_h_nm=tau, tau_ff_applied_nm=0.1
             ), lt)  # fmt: skip
             log.write("arbiter/output", schemas.ArbiterOutput(
                 header=header(k + 1, t, "arbiter"), consolidation="adaptive",

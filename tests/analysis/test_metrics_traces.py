@@ -25,25 +25,17 @@ DT = 0.01  # 100 Hz
 
 def state(k: int, e: float, speed: float = 10.0, **kw) -> tuple[str, schemas.Message, int]:
     t = k * DT
-    msg = schemas.VehicleState(
+    msg = schemas.VehicleState.neutral(
         header=header(k + 1, t, "vehicle"),
-        x_m=speed * t, y_m=e, z_m=0.5, yaw_rad=0.0, pitch_rad=0.0, roll_rad=0.0,
-        u_mps=speed, v_mps=0.0, r_radps=0.0, ax_mps2=0.0, ay_mps2=0.0,
-        road_wheel_angle_rad=0.0, s_m=k * speed / 100.0, lateral_error_m=e,
-        heading_error_rad=0.0, wheel_loads_n=[6e3, 6e3, 7e3, 7e3],
-        liftoff=kw.get("liftoff", False), rollover=kw.get("rollover", False),
-        on_road=True, finished=False, distance_m=speed * t,
+        x_m=speed * t, y_m=e, z_m=0.5, u_mps=speed, s_m=k * speed / 100.0, lateral_error_m=e,
+        wheel_loads_n=[6e3, 6e3, 7e3, 7e3], distance_m=speed * t, **kw,
     )  # fmt: skip
     return "vehicle/state", msg, int(t * 1e9) + 1_000_000
 
 
 def wheel(k: int, tau: float, offset_s: float = 0.003) -> tuple[str, schemas.Message, int]:
     t = k * DT + offset_s
-    msg = schemas.WheelState(
-        header=header(k + 1, t, "wheel_gateway"),
-        angle_rad=0.0, rate_radps=0.0, tau_h_nm=tau, tau_ff_applied_nm=0.0, engaged=True,
-        watchdog_tripped=False, paddle_left=False, paddle_right=False, pedal=0.0, backend="sim",
-    )  # fmt: skip
+    msg = schemas.WheelState.neutral(header=header(k + 1, t, "wheel_gateway"), tau_h_nm=tau)
     return "wheel/state", msg, int(t * 1e9) + 1_000_000
 
 

@@ -11,19 +11,7 @@ from services.arbiter.core import ArbiterCore, plan_sample
 
 
 def wheel(angle=0.0, tau_h=0.0):
-    return WheelState(
-        header=unstamped(),
-        angle_rad=angle,
-        rate_radps=0.0,
-        tau_h_nm=tau_h,
-        tau_ff_applied_nm=0.0,
-        engaged=True,
-        watchdog_tripped=False,
-        paddle_left=False,
-        paddle_right=False,
-        pedal=0.0,
-        backend="test",
-    )
+    return WheelState.neutral(angle_rad=angle, tau_h_nm=tau_h, backend="test")
 
 
 def plan(t0=0.0, delta=0.05, n=80, status="ok"):

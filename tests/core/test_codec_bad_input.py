@@ -92,3 +92,22 @@ def test_every_topic_rejects_junk_and_has_schema(key):
     for raw in (b'{"header": 1}', b"{}", b'{"header": {}, "x": NaN}'):
         with pytest.raises(Rejected):
             decode(spec, raw)
+
+
+def test_neutral_builders_fill_the_rest_and_still_validate():
+    from pydantic import ValidationError
+
+    from schemas import VehicleState, WheelState
+
+    v = VehicleState.neutral(x_m=3.0, u_mps=12.5, s_m=3.0)
+    assert (v.x_m, v.u_mps, v.y_m, v.on_road, v.liftoff) == (3.0, 12.5, 0.0, True, False)
+    v.header = v.header.model_copy(update={"source": "vehicle", "seq": 1})
+    assert decode(TOPICS["vehicle/state"], encode(v)) == v
+    w = WheelState.neutral(angle_rad=0.2, paddle_left=True)
+    assert (w.angle_rad, w.paddle_left, w.tau_h_nm, w.engaged) == (0.2, True, 0.0, True)
+    with pytest.raises(ValidationError):
+        VehicleState.neutral(pitch_rad=99.0)  # out of range, as in any message
+    with pytest.raises(ValidationError):
+        WheelState.neutral(angle_rad="0.2")  # no coercion
+    with pytest.raises(ValidationError):
+        WheelState.neutral(no_such_field=1.0)

@@ -108,31 +108,10 @@ def test_faster_pace_less_road_glance_time_and_larger_pupils() -> None:
 
 def test_no_new_road_information_while_looking_away() -> None:
     view = DisplayView(20.0)
-    cfg_state = dict(
-        z_m=0.0,
-        pitch_rad=0.0,
-        roll_rad=0.0,
-        u_mps=10.0,
-        v_mps=0.0,
-        r_radps=0.0,
-        ax_mps2=0.0,
-        ay_mps2=0.0,
-        road_wheel_angle_rad=0.0,
-        lateral_error_m=0.0,
-        heading_error_rad=0.0,
-        wheel_loads_n=[1.0] * 4,
-        liftoff=False,
-        rollover=False,
-        on_road=True,
-        finished=False,
-        distance_m=0.0,
-    )
     seen = []
     for k in range(100):
         t = k * 0.01
-        vs = VehicleState(
-            header=unstamped(), x_m=t * 10, y_m=0.0, yaw_rad=0.0, s_m=t * 10, **cfg_state
-        )
+        vs = VehicleState.neutral(x_m=t * 10, u_mps=10.0, s_m=t * 10)
         view.display(t, vs)
         f = view.look(t, eyes_on_road=k < 50, delay_s=0.2)
         seen.append(None if f is None else f.t_s)
@@ -310,30 +289,7 @@ def test_a_seen_obstacle_cuts_a_glance_away_short() -> None:
     u = 12.5
     s0 = so - 85.0  # seen (within the 90 m preview), lane change starts 60 m before it
     x, y, yaw, _ = core.track.at(s0)
-    vs = VehicleState(
-        header=unstamped(),
-        x_m=x,
-        y_m=y,
-        z_m=0.0,
-        yaw_rad=yaw,
-        pitch_rad=0.0,
-        roll_rad=0.0,
-        u_mps=u,
-        v_mps=0.0,
-        r_radps=0.0,
-        ax_mps2=0.0,
-        ay_mps2=0.0,
-        road_wheel_angle_rad=0.0,
-        s_m=s0,
-        lateral_error_m=0.0,
-        heading_error_rad=0.0,
-        wheel_loads_n=[1.0] * 4,
-        liftoff=False,
-        rollover=False,
-        on_road=True,
-        finished=False,
-        distance_m=0.0,
-    )
+    vs = VehicleState.neutral(x_m=x, y_m=y, yaw_rad=yaw, u_mps=u, s_m=s0)
     inp = Inputs(core.inputs)
     inp.deliver("vehicle/state", vs, 0.0)
     for k in range(60):  # 0.6 s on the road, frames taken in

@@ -22,45 +22,14 @@ def stamp(t: float, seq: int, source: str) -> Header:
 
 
 def vehicle(t: float, s: float, seq: int, finished: bool = False) -> VehicleState:
-    return VehicleState(
-        header=stamp(t, seq, "vehicle"),
-        x_m=s,
-        y_m=0.0,
-        z_m=0.0,
-        yaw_rad=0.0,
-        pitch_rad=0.0,
-        roll_rad=0.0,
-        u_mps=15.0,
-        v_mps=0.0,
-        r_radps=0.0,
-        ax_mps2=0.0,
-        ay_mps2=0.0,
-        road_wheel_angle_rad=0.0,
-        s_m=s,
-        lateral_error_m=0.0,
-        heading_error_rad=0.0,
-        wheel_loads_n=[6000.0] * 4,
-        liftoff=False,
-        rollover=False,
-        on_road=True,
-        finished=finished,
-        distance_m=s,
+    return VehicleState.neutral(
+        header=stamp(t, seq, "vehicle"), x_m=s, u_mps=15.0, s_m=s, finished=finished, distance_m=s
     )
 
 
 def wheel(t: float, seq: int, left: bool = False, right: bool = False) -> WheelState:
-    return WheelState(
-        header=stamp(t, seq, "wheel_gateway"),
-        angle_rad=0.0,
-        rate_radps=0.0,
-        tau_h_nm=0.0,
-        tau_ff_applied_nm=0.0,
-        engaged=True,
-        watchdog_tripped=False,
-        paddle_left=left,
-        paddle_right=right,
-        pedal=0.0,
-        backend="sim",
+    return WheelState.neutral(
+        header=stamp(t, seq, "wheel_gateway"), paddle_left=left, paddle_right=right
     )
 
 
