@@ -19,7 +19,7 @@ from matplotlib.projections.polar import PolarAxes
 
 import schemas
 from masc import mcaplog
-from masc.metrics import metrics_and_trace, pair_nearest
+from masc.metrics import METRIC_TOPICS, metrics_and_trace, pair_nearest
 
 from .data import Measure
 
@@ -146,15 +146,7 @@ def trial_plot(log_path: str | os.PathLike[str], path: str | os.PathLike[str], t
     md = mcaplog.read_metadata(log_path)
     obstacles = [float(s) for s in json.loads(md.get("obstacles_s", "[]"))]
     length = json.loads(md["track_length_m"]) if "track_length_m" in md else None
-    wanted = (
-        "vehicle/state",
-        "wheel/state",
-        "vehicle/event",
-        "surveillance/outcome",
-        "arbiter/output",
-        "workload/estimate",
-        "autonomy/speed_limit",
-    )
+    wanted = (*METRIC_TOPICS, "workload/estimate", "autonomy/speed_limit")
     msgs = list(mcaplog.read_log(log_path, topics=wanted))
     metrics, tr = metrics_and_trace(msgs, obstacles, length)
     states = sorted(

@@ -282,6 +282,16 @@ def metrics_and_trace(
     return metrics, trace
 
 
+#: The topics the metrics are computed from.
+METRIC_TOPICS = (
+    "vehicle/state",
+    "wheel/state",
+    "vehicle/event",
+    "surveillance/outcome",
+    "arbiter/output",
+)
+
+
 def log_geometry(path: str | os.PathLike[str]) -> tuple[list[float], float | None]:
     """Obstacle stations and track length from a log's ``trial`` metadata (docs/log_format.md)."""
     md = mcaplog.read_metadata(path)
@@ -318,15 +328,8 @@ def compute_trace(
         obstacles_s, md_length = log_geometry(path)
         if track_length_m is None:
             track_length_m = md_length
-    wanted = (
-        "vehicle/state",
-        "wheel/state",
-        "vehicle/event",
-        "surveillance/outcome",
-        "arbiter/output",
-    )
     return metrics_and_trace(
-        mcaplog.read_log(path, topics=wanted), obstacles_s, track_length_m, stage
+        mcaplog.read_log(path, topics=METRIC_TOPICS), obstacles_s, track_length_m, stage
     )
 
 

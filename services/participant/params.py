@@ -10,7 +10,7 @@ import numpy as np
 from pydantic import Field
 
 from masc.config import NonNeg, Params, Pos, load_params
-from services.participant.eyes import EyeParams, load_eye_population
+from services.participant.eyes import EyeParams, NormalDist, load_eye_population
 
 
 class DriverModelParams(Params):
@@ -124,16 +124,8 @@ class SurveyParams(Params):
     trust_noise_sd: NonNeg
 
 
-class Dist(Params):
-    """Normal distribution clipped to [min, max]."""
-
-    mean: float
-    sd: NonNeg
-    min: float
-    max: float
-
-    def draw(self, rng: np.random.Generator) -> float:
-        return float(np.clip(rng.normal(self.mean, self.sd), self.min, self.max))
+#: Normal distribution clipped to [min, max] (the eye model's type).
+Dist = NormalDist
 
 
 class PopulationParams(Params):

@@ -102,6 +102,29 @@ class Outcome:
     correct: bool
     timed_out: bool
 
+    @classmethod
+    def of(
+        cls,
+        cur: SetInfo,
+        answer: Answer | None = None,
+        answer_input: AnswerInput | None = None,
+        response_time_s: float | None = None,
+    ) -> Outcome:
+        """The outcome of set `cur`: answered, or (no answer) timed out, scored incorrect."""
+        return cls(
+            cur.set_id,
+            cur.onset_s,
+            cur.deadline_s,
+            cur.pace_s,
+            cur.urgency,
+            cur.truth,
+            answer,
+            answer_input,
+            response_time_s,
+            answer is not None and answer == cur.truth,
+            answer is None,
+        )
+
 
 @dataclass(frozen=True)
 class Ignored:
@@ -213,19 +236,7 @@ class SurveillanceTask:
                 # negative time is clock offset between publishers: clamped to 0 below.
                 return [self._ignore(ev, "early")]
             rt = max(0.0, ev.t_s - cur.onset_s)
-            out = Outcome(
-                cur.set_id,
-                cur.onset_s,
-                cur.deadline_s,
-                cur.pace_s,
-                cur.urgency,
-                cur.truth,
-                ev.answer,
-                ev.input,
-                rt,
-                ev.answer == cur.truth,
-                False,
-            )
+            out = Outcome.of(cur, ev.answer, ev.input, rt)
             self.outcomes.append(out)
             self.answered = True
             change = self._to_transition(ev.t_s if now_s is None else max(now_s, ev.t_s))
@@ -247,19 +258,7 @@ class SurveillanceTask:
             return events
         if self.phase == "set" and self.current is not None and t_s >= self.current.deadline_s:
             cur = self.current
-            out = Outcome(
-                cur.set_id,
-                cur.onset_s,
-                cur.deadline_s,
-                cur.pace_s,
-                cur.urgency,
-                cur.truth,
-                None,
-                None,
-                None,
-                False,  # a time-out is scored incorrect
-                True,
-            )
+            out = Outcome.of(cur)  # timed out
             self.outcomes.append(out)
             events += [out, self._to_transition(t_s)]
         if self.phase == "transition" and t_s >= self._transition_end_s:
