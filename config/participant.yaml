@@ -70,8 +70,9 @@ driver:
   # 0.6 slowed the wheel the NMPC turns so much that its servo model no longer held and the car
   # weaved (lane error 2.4 m vs 1.0 m with the NMPC, track 2; docs/participant.md).
   arm_damping_nm_s_per_rad: 0.3
-  # Muscle activation dynamics: first-order lag of ~40 ms from neural command to force (Winters &
-  # Stark 1985; the activation time constant of Pick & Cole 2008's neuromuscular model).
+  # Muscle excitation and activation dynamics: the arm's equilibrium follows the intended angle
+  # through two first-order lags of this time constant each (tens of ms, Winters & Stark 1985;
+  # 40 ms assumed, it also smooths the steps of the intended angle at each percept).
   activation_lag_s: 0.04
   torque_max_nm: 5.0                   # strength bound of a seated driver on a small wheel (assumed)
   # Motor noise: signal-dependent noise (Harris & Wolpert 1998, Nature 394:780) plus a floor,

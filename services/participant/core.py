@@ -123,12 +123,10 @@ class ParticipantCore(Core):
         u = max(f.speed_mps, 1.0)
         # where the car is now, from the last look at the display and the time since
         s_now = f.s_m + u * max(0.0, t_s - f.t_s)
-        for so in self.steering.seen_obstacles:
-            ahead = so - s_now
-            lead = d.avoid_ramp_in_m + a.defer_before_lane_change_s * u
-            if -d.avoid_hold_after_m <= ahead <= lead:
-                return True
-        return False
+        lead = d.avoid_ramp_in_m + a.defer_before_lane_change_s * u
+        return any(
+            -d.avoid_hold_after_m <= so - s_now <= lead for so in self.steering.seen_obstacles
+        )
 
     # -- Core ---------------------------------------------------------------------------------
 

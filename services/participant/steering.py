@@ -19,12 +19,13 @@ The intended path is the centre line plus an avoidance offset around the obstacl
 participant has seen on the display (the preview driver's lane-change shape,
 services.driver.core.avoidance_offset).
 
-Arm (neuromuscular impedance, Pick & Cole 2008): tau_h = K (theta_int - theta) - B theta' +
-noise; the wheel evaluates the impedance itself, without delay (class Arm). The torque results
-from the intended minus the actual wheel angle: against an autonomy that turns the wheel
-elsewhere it grows (fights), with an autonomy that turns it where the participant wants it stays
-small (yields). Motor noise is signal-dependent (Harris & Wolpert 1998)
-and grows with load.
+Arm (neuromuscular impedance, Pick & Cole 2008; about a moving equilibrium, Hogan 1984):
+tau_h = K (theta_eq - theta) + B (theta_eq' - theta') + noise, theta_eq the intended angle after
+the muscle activation lags; the wheel evaluates the impedance itself, without delay (class Arm).
+The torque results from the intended minus the actual wheel angle: against an autonomy that turns
+the wheel elsewhere it grows (fights), with an autonomy that turns it where the participant wants
+it stays small (yields). Motor noise is signal-dependent (Harris & Wolpert 1998) and grows with
+load.
 """
 
 from __future__ import annotations
@@ -133,12 +134,12 @@ class TwoPointSteering:
                 dphi += p.k_far * (tf - self._prev[1]) + p.k_near * (tn - self._prev[0])
             self._prev = (tn, tf)
             self.theta_near, self.theta_far = tn, tf
-        avoiding = percept is not None and self.avoiding(percept.s_m)
         if watching and self._prev is not None:
             tn = self._prev[0]
             lim = p.theta_near_max_rad
             dphi += p.k_integral_per_s * min(max(tn, -lim), lim) * dt
         gain = self.adapted_gain(speed, delay_s, frame_interval_s)
+        avoiding = percept is not None and self.avoiding(percept.s_m)
         if avoiding:
             gain *= p.avoid_gain_boost
         # Human steering rate is bounded (evasive manoeuvres, Breuer 1998): the change of the
@@ -171,10 +172,11 @@ class Arm:
 
     The arm's intrinsic stiffness and damping act through the grip without neural delay (the
     intrinsic muscle response, as opposed to the delayed reflex response, Pick & Cole 2008), so
-    they are handed to the wheel as an impedance (K, B, set point) that the wheel evaluates at its
-    own rate; only the set point (the intended angle) and the active torque (the noise) come from
-    this step. Fed back through the ~20 ms of the bus loop instead, the same spring would act as
-    negative damping (about K x delay) on the wheel-arm mode and make it chatter."""
+    they are handed to the wheel as an impedance (K, B, set point theta_eq) that the wheel
+    evaluates at its own rate; only the set point and the active torque (B theta_eq' and the
+    noise) come from this step. Fed back through the ~20 ms of the bus loop instead, the same
+    spring would act as negative damping (about K x delay) on the wheel-arm mode and make it
+    chatter."""
 
     def __init__(self, p: DriverModelParams, ind: Individual, rng: np.random.Generator) -> None:
         self.p = p
