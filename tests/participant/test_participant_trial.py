@@ -13,19 +13,18 @@ from masc.trial import run_inprocess
 from schemas import TrialConfig
 
 
-def _trace(tmp_path: Path, **kw: object) -> tuple[np.ndarray, np.ndarray, dict]:
-    base = {
-        "trial_id": "chatter",
-        "driver": "model",
-        "urgency": "high",
-        "track": "gen:5:700",
-        "autonomy": "geometric",
-        "obstacles": False,
-        "consolidation": "modified",
-        "speed": "adaptive",
-    }
-    base.update(kw)
-    r = run_inprocess(TrialConfig(**base), tmp_path)  # type: ignore[arg-type]
+def _trace(tmp_path: Path) -> tuple[np.ndarray, np.ndarray, dict]:
+    cfg = TrialConfig(
+        trial_id="chatter",
+        driver="model",
+        urgency="high",
+        track="gen:5:700",
+        autonomy="geometric",
+        obstacles=False,
+        consolidation="modified",
+        speed="adaptive",
+    )
+    r = run_inprocess(cfg, tmp_path)
     tau, beta = [], []
     for key, msg, _t in read_log(tmp_path / "trial.mcap", ["wheel/state", "arbiter/output"]):
         if key == "wheel/state":
