@@ -209,7 +209,7 @@ class AcadosBackend:
         finally:
             os.chdir(cwd)
         self.build_s = time.perf_counter() - t0
-        self._x_last_bounds: list | None = None
+        self._reset_needed = False
 
     def shift_multipliers(self, lam: dict, shift: int) -> dict:
         return lam  # acados keeps its multipliers in the solver; the primal shift is ours
@@ -218,6 +218,12 @@ class AcadosBackend:
         s, N, p = self.solver, self.N, self.p
         lim = p.limits
         x0 = prob.x0
+        if self._reset_needed:
+            # A failed solve can leave non-finite iterates and multipliers in the solver's memory,
+            # and every later QP then fails at once: start again from zeros (the primal guess is
+            # set below).
+            s.reset()
+            self._reset_needed = False
         for k in range(N + 1):
             third = prob.dist_req_m if self.free_t else prob.u_c_mps
             s.set(k, "p", np.concatenate([prob.refs[k], [prob.t_p_s, prob.prog_off_m, third]]))

@@ -70,3 +70,25 @@ def test_acados_solves_the_same_problem(cost):
     tol_u, tol_d = (0.6, 5e-3) if cost == "exp1" else (0.05, 3e-3)
     assert np.max(np.abs(a.speed_mps[:n] - i.speed_mps[:n])) < tol_u
     assert np.max(np.abs(a.delta_a_rad[:n] - i.delta_a_rad[:n])) < tol_d
+
+
+@pytest.mark.skipif(not _acados_available(), reason="comma-deps-acados not installed")
+def test_acados_recovers_from_a_corrupted_solver_memory():
+    """A failed SQP can leave non-finite multipliers in acados' memory (the plan's primal guess
+    is set anew each solve, the multipliers are not); without a reset every later QP fails at
+    once. Poison them as such a failure does: the planner must be back to `ok` within a solve."""
+    tr = load_track("1", obstacles=False)
+    pl = NmpcPlanner(tr, 0.0, backend="acados", cost="exp3-5")
+
+    def req(s: float, t: float) -> PlanRequest:
+        x, y, psi, _ = tr.at(s)
+        return PlanRequest(t, x, y, psi, 12.0, 0.0, 0.0, 0.0, 0.0, s, 22.5)
+
+    assert pl.plan(req(150.0, 0.0)).status == "ok"
+    solver, n = pl.backend.solver, pl.backend.N
+    for k in range(n):
+        solver.set(k, "pi", np.full_like(solver.get(k, "pi"), np.nan))
+    for k in range(n + 1):
+        solver.set(k, "lam", np.full_like(solver.get(k, "lam"), np.nan))
+    statuses = [pl.plan(req(162.0 + 12.0 * k, 1.0 + k)).status for k in range(3)]
+    assert statuses == ["ok", "ok", "ok"]
