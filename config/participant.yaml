@@ -91,9 +91,16 @@ driver:
   avoid_ramp_out_m: 35.0
   # Evasive steering is faster and larger than lane-keeping corrections (Breuer 1998, SAE 980139;
   # Markkula et al. 2014, Transp Res F 27): the steering gain is multiplied by this factor during
-  # the lane change around a seen obstacle (value tuned here so that the model clears obstacles
-  # against an autonomy that steers back to the centre line; docs/participant.md "Tuning").
-  avoid_gain_boost: 2.0
+  # the lane change around a seen obstacle (tuned here with the bracing below; docs/participant.md
+  # "Tuning": 1.5-2.0 overshot the lane change at 12.5 m/s).
+  avoid_gain_boost: 1.2
+  # Bracing: co-contraction during the evasive manoeuvre multiplies the arm's stiffness by this
+  # (co-contracted arms reach tens of Nm/rad, Pick & Cole 2006/2008; x4 = 40 Nm/rad, tuned here:
+  # unbraced, the wheel settled between its set point and a centring autonomy's and the car
+  # reached the barrel 1-2 m off the centre line at 22.5 m/s; x9 made the car weave); the damping
+  # grows with the square root (same damping ratio). In and out through this lag (assumed).
+  evasive_stiffness_scale: 4.0
+  brace_lag_s: 0.15
   # Start-of-trial pedal press (spec section 1: pedal pressed once to start a trial).
   pedal_press_at_s: 0.3
   pedal_hold_s: 0.3
@@ -127,6 +134,12 @@ attention:
   # since (the car's speed from the display).
   defer_before_lane_change_s: 1.5
   defer_lateral_error_m: 1.5
+  # Occlusion strategy (Godthelp, Milgram & Blaauw 1984, Hum Factors 26:257): drivers look away
+  # only while the time to line crossing (TLC) leaves room for the glance, and look back with a
+  # time margin left. Here the "line" is its own lateral tolerance above; a glance starts only
+  # when TLC exceeds the glance plus this margin, and a glance under way ends when TLC reaches
+  # it (margin assumed).
+  tlc_margin_s: 1.0
 
 surveillance:
   # Time on the surveillance screen needed to judge a 2x2 image set: a few fixations of ~0.3 s

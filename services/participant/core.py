@@ -16,6 +16,8 @@ Every 10 ms: the display and the eyes (perception.py), attention and the surveil
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from masc.config import load_params
@@ -90,14 +92,31 @@ class ParticipantCore(Core):
         self._screens: dict[int, bool] = {}  # set_id -> a threat is drawn on the screen
         self._paddle: tuple[bool, bool] = (False, False)
         self._lateral_m = 0.0  # its own perceived lateral position on the road
+        self._lateral_rate = 0.0  # and its rate (m/s, from the heading relative to the road)
         self._passed: set[int] = set()
         self.tau_h = 0.0
 
     # -- helpers ------------------------------------------------------------------------------
 
-    def _perceived_lateral(self, f) -> float:
-        _, lat, _ = self.track.project(f.x_m, f.y_m, f.s_m)
-        return lat
+    def _perceive_lateral(self, f) -> None:
+        """Lateral position on the road and its rate, as the display shows them."""
+        _, lat, psi_road = self.track.project(f.x_m, f.y_m, f.s_m)
+        self._lateral_m = lat
+        self._lateral_rate = f.speed_mps * math.sin(f.yaw_rad - psi_road)
+
+    def time_to_tolerance_s(self, f, t_s: float) -> float:
+        """Time to line crossing (TLC, Godthelp, Milgram & Blaauw 1984) of its own lateral
+        tolerance (``defer_lateral_error_m``), from its last look at the display and the time
+        since: lateral distance over lateral rate (the simple approximation, van Winsum et al.
+        2000); infinite without lateral motion."""
+        tol = self.p.attention.defer_lateral_error_m
+        lat, v = self._lateral_m, self._lateral_rate
+        if abs(lat) >= tol:
+            return 0.0
+        if abs(v) < 1e-6:
+            return math.inf
+        tlc = (tol - lat) / v if v > 0.0 else (tol + lat) / -v  # lat + v t reaches +-tol
+        return max(0.0, tlc - max(0.0, t_s - f.t_s))
 
     def _notice_hits(self) -> None:
         """Barrel hits are obvious on the display (explosion), looked at or not."""
@@ -114,11 +133,19 @@ class ParticipantCore(Core):
                 self.exp.obstacles_hit += 1
 
     def _defer(self, f, t_s: float) -> bool:
-        """Driving needs the eyes: a seen obstacle close ahead, or a large lateral error."""
+        """Driving needs the eyes: a seen obstacle close ahead, a large lateral error, or too
+        little time before the car leaves its lateral tolerance: a glance starts only when that
+        time exceeds the glance plus a margin, and one under way ends when the margin is
+        reached (the occlusion strategy of Godthelp, Milgram & Blaauw 1984)."""
         if f is None:
             return False
         a, d = self.p.attention, self.p.driver
         if abs(self._lateral_m) > a.defer_lateral_error_m:
+            return True
+        need = a.tlc_margin_s
+        if self.attention.target == "driving":
+            need += self.attention.max_glance_s(f.speed_mps)
+        if self.time_to_tolerance_s(f, t_s) < need:
             return True
         u = max(f.speed_mps, 1.0)
         # where the car is now, from the last look at the display and the time since
@@ -153,7 +180,7 @@ class ParticipantCore(Core):
         delay = self.ind.perception_delay_s + self.p.driver.perception_delay_load_s * load
         percept = self.view.look(t_s, on_road, delay)
         if percept is not None and self.view.percept_new:
-            self._lateral_m = self._perceived_lateral(percept)
+            self._perceive_lateral(percept)
         speed = percept.speed_mps if percept is not None else 0.0
 
         # Attention and the surveillance task.
@@ -183,7 +210,8 @@ class ParticipantCore(Core):
         theta_int = self.steering.update(
             dt, percept, self.view.percept_new, watching, theta, delay, self.view.frame_interval_s
         )
-        arm = self.arm.command(dt, theta_int, theta, rate, load)
+        evasive = percept is not None and self.steering.avoiding(percept.s_m)
+        arm = self.arm.command(dt, theta_int, theta, rate, load, evasive)
         tau = self.arm.felt_nm
         self.tau_h = tau
         d = self.p.driver

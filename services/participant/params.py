@@ -44,6 +44,8 @@ class DriverModelParams(Params):
     avoid_hold_after_m: NonNeg
     avoid_ramp_out_m: Pos
     avoid_gain_boost: Annotated[float, Field(ge=1.0, le=10.0)]
+    evasive_stiffness_scale: Annotated[float, Field(ge=1.0, le=10.0)]
+    brace_lag_s: Pos
     pedal_press_at_s: NonNeg
     pedal_hold_s: NonNeg
 
@@ -60,6 +62,7 @@ class AttentionParams(Params):
     hurried_road_glance_s: NonNeg
     defer_before_lane_change_s: NonNeg
     defer_lateral_error_m: Pos
+    tlc_margin_s: NonNeg
 
 
 class ObserverParams(Params):

@@ -188,13 +188,24 @@ class Arm:
         self.felt_nm = 0.0  # the whole torque of its hands at the last felt wheel state
         self._eq: list[float] | None = None  # the arm's equilibrium through two activation lags
         self.equilibrium_rate = 0.0  # its rate (rad/s)
+        self.brace = 0.0  # co-contraction of an evasive manoeuvre, 0..1
 
     def command(
-        self, dt: float, theta_int: float, theta: float, rate: float, load: float
+        self,
+        dt: float,
+        theta_int: float,
+        theta: float,
+        rate: float,
+        load: float,
+        evasive: bool = False,
     ) -> ArmCommand:
         p = self.p
-        k = self.k * (1.0 + p.arm_stiffness_load_gain * load)
-        b = p.arm_damping_nm_s_per_rad
+        # Co-contraction (bracing) during an evasive manoeuvre stiffens the arm; its damping grows
+        # with the square root of the stiffness, which keeps the wheel-arm mode's damping ratio.
+        self.brace += (float(evasive) - self.brace) * min(1.0, dt / p.brace_lag_s)
+        brace = 1.0 + (p.evasive_stiffness_scale - 1.0) * self.brace
+        k = self.k * (1.0 + p.arm_stiffness_load_gain * load) * brace
+        b = p.arm_damping_nm_s_per_rad * math.sqrt(brace)
         # The intended angle changes in steps (one per percept); the arm's equilibrium follows it
         # smoothly through the muscle's excitation and activation lags (two first-order lags).
         if self._eq is None:

@@ -312,3 +312,63 @@ def test_a_seen_obstacle_cuts_a_glance_away_short() -> None:
     assert att.target == "surveillance"
     att.step(t + 0.3, 0.01, 0.0, u, True)
     assert att.target == "driving" and att.task_active()
+
+
+def test_looks_away_only_with_time_to_spare_before_leaving_its_lane() -> None:
+    """Occlusion strategy (Godthelp et al. 1984): a car drifting sideways leaves too little time
+    to line crossing for a glance, a steady one does not; a glance under way ends when the time
+    left, counted down since the last look, reaches the margin."""
+    a = P.attention
+    s0, u = 150.0, 22.5
+
+    def looked(dpsi: float) -> ParticipantCore:
+        core = ParticipantCore(_cfg(track="1"))
+        x, y, yaw, _ = core.track.at(s0)
+        vs = VehicleState.neutral(x_m=x, y_m=y, yaw_rad=yaw + dpsi, u_mps=u, s_m=s0)
+        inp = Inputs(core.inputs)
+        inp.deliver("vehicle/state", vs, 0.0)
+        for k in range(60):
+            core.step(0.01 * k, inp)
+        return core
+
+    core = looked(0.0)
+    f = core.view.percept
+    assert f is not None and core.time_to_tolerance_s(f, f.t_s) == math.inf
+    assert not core._defer(f, f.t_s)
+    # drifting at 0.04 rad to the road: ~0.9 m/s sideways, 1.5 m to go -> TLC ~1.7 s, less
+    # than a glance at this speed plus the margin
+    core = looked(0.04)
+    f = core.view.percept
+    assert f is not None
+    tlc = core.time_to_tolerance_s(f, f.t_s)
+    assert tlc == pytest.approx(a.defer_lateral_error_m / (u * math.sin(0.04)), rel=0.05)
+    assert tlc < core.attention.max_glance_s(u) + a.tlc_margin_s
+    assert core._defer(f, f.t_s)
+    # once away, the same drift is tolerated until the margin is reached
+    core.attention.target = "surveillance"
+    t_margin = f.t_s + tlc - a.tlc_margin_s
+    assert not core._defer(f, t_margin - 0.05)
+    assert core._defer(f, t_margin + 0.05)
+
+
+def test_the_arm_braces_during_an_evasive_manoeuvre() -> None:
+    """Co-contraction stiffens the arm during the lane change around an obstacle (the
+    participant forces its plan against an autonomy steering back to the centre line); the
+    damping grows with the square root, and both relax afterwards."""
+    from services.participant.steering import Arm
+
+    d = P.driver
+    ind = Individual.draw(P, "default", 0)
+    arm = Arm(d, ind, np.random.default_rng(0))
+    calm = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    for _ in range(200):
+        braced = arm.command(0.01, 0.1, 0.0, 0.0, 0.0, evasive=True)
+    assert braced.stiffness_nm_per_rad == pytest.approx(
+        calm.stiffness_nm_per_rad * d.evasive_stiffness_scale, rel=1e-3
+    )
+    assert braced.damping_nm_s_per_rad == pytest.approx(
+        calm.damping_nm_s_per_rad * math.sqrt(d.evasive_stiffness_scale), rel=1e-3
+    )
+    for _ in range(200):
+        relaxed = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    assert relaxed.stiffness_nm_per_rad == pytest.approx(calm.stiffness_nm_per_rad, rel=1e-3)

@@ -37,11 +37,45 @@ def _trace(tmp_path: Path) -> tuple[np.ndarray, np.ndarray, dict]:
 def test_fighting_the_autonomy_does_not_chatter(tmp_path: Path) -> None:
     """Modified consolidation makes beta follow |tau_h| (Eq. 3.2/3.4), so a chattering arm shows
     as beta jumping between its bounds. With the arm's spring fed back through the bus delay the
-    torque had more power above 2 Hz than below (ratio ~10) and beta's step-to-step SD was ~0.1;
-    with the impedance evaluated at the wheel both stay small."""
+    torque had ~10 times more power above 2 Hz than below and beta's step-to-step SD was ~0.1;
+    with the impedance evaluated at the wheel the torque above 2 Hz stays below that below 2 Hz
+    (~0.5; the slow part is the steering itself) and is a few hundredths of a Nm RMS."""
     tau, beta, m = _trace(tmp_path)
     f, p = welch(tau - tau.mean(), fs=100.0, nperseg=512)
-    hf_ratio = p[f > 2.0].sum() / p[f <= 2.0].sum()
-    assert hf_ratio < 0.5
+    hf, lf = p[f > 2.0].sum(), p[f <= 2.0].sum()
+    assert hf / lf < 1.0
+    assert float(np.sqrt(hf * (f[1] - f[0]))) < 0.06  # RMS torque above 2 Hz, Nm
     assert float(np.std(np.diff(beta))) < 0.05
     assert m["completed"] and m["lane_keeping_error_m"] < 1.5
+
+
+def _run(tmp_path: Path, **kw: object) -> dict:
+    base: dict[str, object] = {
+        "trial_id": "fast",
+        "driver": "model",
+        "urgency": "high",
+        "track": "1",
+        "autonomy": "geometric",
+        "speed": "high",
+        "workload": "known:50",
+    }
+    base.update(kw)
+    return run_inprocess(TrialConfig(**base), tmp_path).metrics  # type: ignore[arg-type]
+
+
+def test_keeps_its_lane_at_speed_while_doing_the_task(tmp_path: Path) -> None:
+    """22.5 m/s, high urgency, adaptive consolidation: the participant's torque takes the
+    autonomy's authority away (Eq. 3.2), so it steers nearly alone between glances. Glancing
+    away regardless of the car's drift made each return correction larger than the last (lane
+    error ~9 m, off the road); looking away only with time to line crossing to spare keeps it
+    under a metre."""
+    m = _run(tmp_path, obstacles=False, consolidation="adaptive")
+    assert m["completed"] and m["lane_keeping_error_m"] < 1.2
+
+
+def test_clears_the_obstacles_at_speed_while_doing_the_task(tmp_path: Path) -> None:
+    """22.5 m/s against an autonomy that steers back to the centre line: with the arm braced
+    during the lane change the participant clears the barrels (with the unbraced arm it hit 2 of
+    the 4 of this track)."""
+    m = _run(tmp_path, obstacles=True)
+    assert m["completed"] and m["obstacles_hit"] == 0
