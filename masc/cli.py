@@ -40,6 +40,33 @@ def _trial_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--mode", choices=["inprocess", "lockstep", "realtime"], default="inprocess")
     p.add_argument("--trial-id", default=None)
     p.add_argument("--out", default=None, help="output folder (default runs/<trial-id>)")
+    add_settings_arg(p)
+
+
+SET_HELP = "change a tuning value of config/FILE.yaml for this run, e.g. nmpc.backend=acados"
+
+
+def add_settings_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--set",
+        dest="settings",
+        action="append",
+        default=[],
+        metavar="FILE.KEY=VALUE",
+        help=SET_HELP + " (repeatable)",
+    )
+
+
+def apply_cli_settings(items: list[str], prog: str) -> bool:
+    """Apply --set items; print the error and return False on a bad one."""
+    from masc.config import apply_settings, parse_settings
+
+    try:
+        apply_settings(parse_settings(items))
+    except ValueError as exc:
+        print(f"{prog}: {exc}", file=sys.stderr)
+        return False
+    return True
 
 
 def default_autonomy() -> str:
@@ -110,6 +137,8 @@ class Progress:
 def cmd_trial(a: argparse.Namespace) -> int:
     from masc.trial import run_trial
 
+    if not apply_cli_settings(a.settings, "masc trial"):
+        return 2
     try:
         cfg = config_from_args(a)
     except ValidationError as exc:

@@ -7,6 +7,8 @@ the YAML is the source, the model checks it. Overrides (tests, study presets) ar
 
 from __future__ import annotations
 
+import json
+import os
 from functools import cache
 from pathlib import Path
 from typing import Annotated, Any, TypeVar
@@ -18,9 +20,12 @@ CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
 
 P = TypeVar("P", bound=BaseModel)
 
+# Settings given on the command line (`--set nmpc.backend=acados`), as JSON in the environment so
+# that every process of a run (pool workers, bus services) reads the same tuning.
+SETTINGS_ENV = "MASC_CONFIG_SET"
 
-@cache
-def raw_config(name: str) -> dict[str, Any]:
+
+def _file_config(name: str) -> dict[str, Any]:
     path = CONFIG_DIR / f"{name}.yaml"
     if not path.exists():
         raise FileNotFoundError(f"no tuning file {path}")
@@ -29,6 +34,58 @@ def raw_config(name: str) -> dict[str, Any]:
     if not isinstance(data, dict):
         raise ValueError(f"{path}: top level must be a mapping")
     return data
+
+
+def settings() -> dict[str, Any]:
+    """The command-line settings in force in this process ({file: {key: ...}})."""
+    text = os.environ.get(SETTINGS_ENV, "")
+    return json.loads(text) if text else {}
+
+
+@cache
+def raw_config(name: str) -> dict[str, Any]:
+    """config/<name>.yaml with the command-line settings for it applied."""
+    return merge_config(_file_config(name), settings().get(name, {}))
+
+
+def parse_settings(items: list[str]) -> dict[str, Any]:
+    """``FILE.KEY[.SUB...]=VALUE`` items -> {FILE: {KEY: ...}}; VALUE is read as YAML.
+
+    Settings change values, they do not add keys: the file must exist and hold the key path, so a
+    typo is an error here instead of a silently ignored setting (the params models still check
+    the value when a service loads it)."""
+    out: dict[str, Any] = {}
+    for item in items:
+        path, sep, text = item.partition("=")
+        keys = path.strip().split(".")
+        if not sep or len(keys) < 2 or not all(keys):
+            raise ValueError(f"setting {item!r}: expected FILE.KEY=VALUE, e.g. nmpc.backend=acados")
+        try:
+            node: Any = _file_config(keys[0])
+        except FileNotFoundError:
+            raise ValueError(f"setting {item!r}: no tuning file config/{keys[0]}.yaml") from None
+        for depth, k in enumerate(keys[1:], start=1):
+            if not isinstance(node, dict) or k not in node:
+                where = ".".join(keys[:depth])
+                raise ValueError(f"setting {item!r}: {where} has no key {k!r}")
+            node = node[k]
+        try:
+            value = yaml.safe_load(text)
+        except yaml.YAMLError:
+            raise ValueError(f"setting {item!r}: value {text!r} is not valid YAML") from None
+        leaf: dict[str, Any] = {keys[-1]: value}
+        for k in reversed(keys[:-1]):
+            leaf = {k: leaf}
+        out = merge_config(out, leaf)
+    return out
+
+
+def apply_settings(over: dict[str, Any]) -> None:
+    """Put settings in force for this process and the processes it starts."""
+    if not over:
+        return
+    os.environ[SETTINGS_ENV] = json.dumps(merge_config(settings(), over))
+    raw_config.cache_clear()
 
 
 def merge_config(base: dict[str, Any], over: dict[str, Any]) -> dict[str, Any]:

@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from masc.config import settings
 from masc.core import Core, Inputs, Output
 from masc.metrics import METRIC_KEYS
 from masc.studies import Study, StudyError, load_study, participant_label
@@ -319,6 +320,7 @@ def run_study(
         "max_time_s": opts.max_time_s,
         "autonomy": opts.autonomy,
         "workload": opts.workload,
+        "settings": settings(),  # --set tuning changes in force
         "trials": len(rows),
         "restarts": sum(r["restarts"] for r in results),
         "skipped_training": sorted({s for r in results for s in r["skipped_training"]}),
@@ -368,7 +370,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--workload", default=None, help="override the study's workload (known:W)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
+    from masc.cli import add_settings_arg, apply_cli_settings
+
+    add_settings_arg(ap)
     a = ap.parse_args(argv)
+    if not apply_cli_settings(a.settings, "masc sim"):
+        return 2
     try:
         study = load_study(a.study)
     except StudyError as exc:

@@ -26,6 +26,7 @@ import io
 import json
 import math
 import os
+import sys
 import tempfile
 import time
 import warnings
@@ -79,6 +80,27 @@ def _source_digest() -> str:
     for name in ("nmpc_acados.py", "nmpc_model.py", "nmpc.py"):
         h.update((here / name).read_bytes())
     return h.hexdigest()
+
+
+@contextlib.contextmanager
+def _c_stdout_silenced():
+    """acados' C code prints solver notes ("ocp_nlp_sqp: maximum iterations reached") with
+    printf; the status is reported in the plan, so the notes go to /dev/null instead of through
+    the progress bar and the program's output. Python's own stdout is flushed first."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    sink = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(sink, 1)
+    try:
+        yield
+    finally:
+        _LIBC.fflush(None)
+        os.dup2(saved, 1)
+        os.close(saved)
+        os.close(sink)
+
+
+_LIBC = ctypes.CDLL(None)
 
 
 class AcadosBackend:
@@ -244,11 +266,12 @@ class AcadosBackend:
         s.constraints_set(0, "lbx", x0)
         s.constraints_set(0, "ubx", x0)
         t0 = time.perf_counter()
-        status = s.solve()
+        with _c_stdout_silenced():
+            status = s.solve()
         dt = (time.perf_counter() - t0) * 1e3
         xs = np.array([s.get(k, "x") for k in range(N + 1)])
         us = np.array([s.get(k, "u") for k in range(N)])
-        iters = int(s.get_stats("sqp_iter"))
+        iters = int(np.asarray(s.get_stats("sqp_iter")).ravel()[0])
         cost = float(s.get_cost())
         tp = float(xs[0, NX]) if self.free_t else prob.t_p_s
         ok = status == 0 or (p.acados.nlp_solver == "SQP_RTI" and status in (0, 2))

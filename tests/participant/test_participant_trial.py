@@ -1,11 +1,14 @@
-"""The simulated participant in a whole in-process trial with the real stack: fighting the
-autonomy does not make the wheel-arm loop chatter (the hands' impedance acts at the wheel)."""
+"""The simulated participant in whole in-process trials with the real stack: fighting the
+autonomy does not make the wheel-arm loop chatter (the hands' impedance acts at the wheel); at
+22.5 m/s with the task it keeps its lane and clears the barrels; the acados NMPC holds up with
+it."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
+import pytest
 from scipy.signal import welch
 
 from masc.mcaplog import read_log
@@ -79,3 +82,35 @@ def test_clears_the_obstacles_at_speed_while_doing_the_task(tmp_path: Path) -> N
     the 4 of this track)."""
     m = _run(tmp_path, obstacles=True)
     assert m["completed"] and m["obstacles_hit"] == 0
+
+
+def test_acados_nmpc_with_the_participant(tmp_path: Path, monkeypatch) -> None:
+    """The faster NMPC backend in the closed loop with the participant fighting its plan (the
+    in-silico studies' `--set nmpc.backend=acados`): the trial completes in the lane, the plan's
+    failed solves recovering (a failed solve used to leave every later one failing)."""
+    pytest.importorskip("acados")
+    from masc import config
+
+    monkeypatch.setenv(config.SETTINGS_ENV, "")  # restored after the test
+    config.apply_settings({"nmpc": {"backend": "acados"}})
+    try:
+        r = run_inprocess(
+            TrialConfig(
+                trial_id="acados",
+                driver="model",
+                urgency="high",
+                track="1",
+                autonomy="nmpc",
+                speed="adaptive",
+                consolidation="adaptive",
+                workload="known:50",
+            ),
+            tmp_path,
+        )
+        plans = [m for _k, m, _t in read_log(tmp_path / "trial.mcap", ["autonomy/plan"])]
+    finally:
+        config.raw_config.cache_clear()
+    assert {p.solver for p in plans} == {"acados"}  # type: ignore[attr-defined]
+    ok = sum(p.status == "ok" for p in plans)  # type: ignore[attr-defined]
+    assert ok / len(plans) > 0.9
+    assert r.metrics["completed"] and r.metrics["lane_keeping_error_m"] < 1.0
