@@ -11,6 +11,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from schemas import TrialConfig
+from schemas.trial import task_urgency
 
 
 def _trial_args(p: argparse.ArgumentParser) -> None:
@@ -80,10 +81,7 @@ def default_autonomy() -> str:
 def config_from_args(a: argparse.Namespace) -> TrialConfig:
     trial_id = a.trial_id or time.strftime("trial-%Y%m%d-%H%M%S")
     sched = [s for s in a.pace_schedule.split(",") if s] if a.pace_schedule else []
-    urgency = a.urgency
-    if urgency == "none" and sched:
-        # a pace schedule implies the task runs; its first level is the trial's urgency
-        urgency = next((u for u in sched if u != "none"), "none")
+    urgency = task_urgency(a.urgency, sched)
     return TrialConfig(
         trial_id=trial_id,
         track=str(a.track),

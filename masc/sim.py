@@ -3,12 +3,13 @@
 ``masc sim --study NAME --participants N --seed S --out DIR [--jobs J] [--no-training] [--report]``
 
 Each simulated participant k (0-based; label sub-<k+1>, its participant seed derived from S and k)
-drives the study's training phases (unless --no-training; surveillance-only phases need a run mode
-without driving and are skipped, listed in DIR/sim.json) and then its Latin-square order, every
-trial in-process (masc.trial.run_inprocess: deterministic, no bus). A trial in which an obstacle
-is hit is stopped at the hit and restarted with a new trial seed, as the protocol says, at most
-``restart.max_restarts`` times; the last attempt is kept. The same participant (its individual
-parameters and what it learnt) carries across its trials.
+goes through the study's training phases (unless --no-training; a surveillance-only phase runs
+the task alone: the participant, the wheel's paddles and the surveillance screen, no vehicle)
+and then its Latin-square order, every trial in-process (masc.trial.run_inprocess:
+deterministic, no bus). A trial in which an obstacle is hit is stopped at the hit and restarted
+with a new trial seed, as the protocol says, at most ``restart.max_restarts`` times; the last
+attempt is kept. The same participant (its individual parameters and what it learnt) carries
+across its trials.
 
 Outputs:
 - ``DIR/logs/<participant>/<trial_id>/`` the trial log (trial.mcap) and metrics.json of every
@@ -109,19 +110,31 @@ def _overrides(o: SimOptions) -> dict[str, Any]:
     return d
 
 
-def _run_one(cfg: TrialConfig, out: Path, individual: Any, watch: bool) -> tuple[Any, Any, bool]:
-    """One attempt: (TrialResult, the participant core, obstacle hit)."""
-    from masc.registry import build_cores
+def _run_one(
+    cfg: TrialConfig, out: Path, individual: Any, watch: bool, surveillance_only: bool = False
+) -> tuple[Any, Any, bool]:
+    """One attempt: (TrialResult, the participant core, obstacle hit).
+
+    `surveillance_only`: the task alone, as in its training phase (no vehicle, no autonomy): the
+    participant at the station with the wheel's paddles and the surveillance screen, the schedule
+    running over ``cfg.max_time_s``."""
+    from masc.registry import build_core, build_cores
     from masc.trial import run_inprocess
     from services.participant.core import ParticipantCore
+    from services.surveillance.core import SurveillanceCore
 
     cores: list[Core] = []
     participant = None
-    for c in build_cores(cfg):
-        if c.name == "driver":
-            participant = ParticipantCore(cfg, individual=individual)
-            c = participant
-        cores.append(c)
+    if surveillance_only:
+        participant = ParticipantCore(cfg, individual=individual)
+        cores = [build_core("wheel_gateway", cfg), SurveillanceCore(cfg, schedule_by="time")]
+        cores.append(participant)
+    else:
+        for c in build_cores(cfg):
+            if c.name == "driver":
+                participant = ParticipantCore(cfg, individual=individual)
+                c = participant
+            cores.append(c)
     w = ObstacleWatch()
     if watch:
         cores.append(w)
@@ -142,15 +155,11 @@ def run_participant(k: int, n: int, opts: SimOptions, ticks: Any = None) -> dict
     logs = Path(opts.out) / "logs" / who
     rows: list[dict[str, Any]] = []
     training_rows: list[dict[str, Any]] = []
-    skipped: list[str] = []
     restarts_total = 0
     sim_s = wall_s = 0.0
 
     if opts.training:
         for i, tt in enumerate(study.training):
-            if tt.kind == "surveillance-only":
-                skipped.append(tt.label)
-                continue
             tid = f"{who}-train{i + 1:02d}"
             extra = {**over}
             if opts.max_time_s is None:
@@ -163,7 +172,8 @@ def run_participant(k: int, n: int, opts: SimOptions, ticks: Any = None) -> dict
                 participant_seed=pseed,
                 **extra,
             )
-            res, part, _ = _run_one(cfg, logs / tid, individual, watch=False)
+            only = tt.kind == "surveillance-only"
+            res, part, _ = _run_one(cfg, logs / tid, individual, False, surveillance_only=only)
             part.remember()
             sim_s += res.sim_s
             wall_s += res.wall_s
@@ -226,7 +236,6 @@ def run_participant(k: int, n: int, opts: SimOptions, ticks: Any = None) -> dict
         "participant": who,
         "rows": rows,
         "training_rows": training_rows,
-        "skipped_training": skipped,
         "restarts": restarts_total,
         "sim_s": sim_s,
         "wall_s": wall_s,
@@ -323,7 +332,6 @@ def run_study(
         "settings": settings(),  # --set tuning changes in force
         "trials": len(rows),
         "restarts": sum(r["restarts"] for r in results),
-        "skipped_training": sorted({s for r in results for s in r["skipped_training"]}),
         "simulated_s": sim_s,
         "wall_s": wall,
         "speed_vs_real_time": sim_s / wall if wall > 0 else None,

@@ -30,6 +30,7 @@ import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from schemas import TrialConfig
+from schemas.trial import task_urgency
 
 STUDIES_DIR = Path(__file__).resolve().parent.parent / "studies"
 
@@ -110,6 +111,12 @@ class LatinSpec(_S):
 class RestartRule(_S):
     on_obstacle_hit: bool = True
     max_restarts: Annotated[int, Field(ge=0, le=20)] = 3
+
+
+def _validated(fields: dict[str, Any]) -> TrialConfig:
+    cfg = TrialConfig.model_validate(fields)
+    urgency = task_urgency(cfg.urgency, cfg.pace_schedule)
+    return cfg if urgency == cfg.urgency else cfg.model_copy(update={"urgency": urgency})
 
 
 class Study(_S):
@@ -206,7 +213,7 @@ class Study(_S):
             lv = next(lv for lv in f.levels if lv.id == combo[f.name])
             fields.update(lv.set)
         fields.update(extra)
-        return TrialConfig.model_validate(fields)
+        return _validated(fields)
 
     def trial_config(self, condition: str, position: int, **extra: Any) -> TrialConfig:
         """TrialConfig of `condition` at `position` in a participant's order (track chosen by the
@@ -221,7 +228,7 @@ class Study(_S):
     def training_config(self, tt: TrainingTrial, index: int, **extra: Any) -> TrialConfig:
         track = self.tracks[index % len(self.tracks)]
         fields = {**self.base, **tt.set, "max_time_s": tt.max_time_s, "track": track, **extra}
-        return TrialConfig.model_validate(fields)
+        return _validated(fields)
 
     # -- counterbalancing ---------------------------------------------------------------------
 

@@ -19,6 +19,15 @@ Urgency = Literal["none", "low", "high"]
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 
+def task_urgency(urgency: Urgency, pace_schedule: list[Urgency]) -> Urgency:
+    """The trial's urgency when a pace schedule is given without one: a schedule implies that the
+    surveillance task runs, and its first level that is not "none" is the trial's urgency (the
+    surveillance service stays idle with urgency "none")."""
+    if urgency == "none":
+        return next((u for u in pace_schedule if u != "none"), "none")
+    return urgency
+
+
 class TrialConfig(Strict):
     trial_id: Annotated[str, Field(min_length=1, max_length=64)] = "trial"
     track: Annotated[str, Field(max_length=32)] = "1"

@@ -151,3 +151,45 @@ def test_exp3_four_participants_every_condition(tmp_path: Path) -> None:
     # trials that were not cut short by the restart cap reach the finish
     kept = df[df["obstacles_hit"] == 0]
     assert len(kept) > 0 and kept["completed"].all()
+
+
+def test_training_runs_the_task_alone_and_in_combined_phases(tmp_path: Path) -> None:
+    """Training phases that give only a pace schedule (no urgency) run the surveillance task:
+    the surveillance-only phase without a vehicle (the schedule over its time), the combined
+    phase while driving. Both used to run without the task."""
+    study = tmp_path / "mini.yaml"
+    study.write_text(
+        """
+name: mini
+title: mini
+participants: 1
+base: {autonomy: geometric, obstacles: false, workload: "known:50"}
+factors:
+  - name: speed
+    scheme: true
+    levels:
+      - {id: low, label: low, set: {speed: low, urgency: low}}
+      - {id: high, label: high, set: {speed: high, urgency: low}}
+latin_square: {size: 2, balance: williams}
+tracks: ["1", "2"]
+surveys: [nasa_tlx]
+restart: {on_obstacle_hit: true, max_restarts: 1}
+training:
+  - {label: "drive", max_time_s: 20, set: {speed: low, urgency: none}}
+  - {label: "task alone", kind: surveillance-only, max_time_s: 40, set: {pace_schedule: [low, high]}}
+  - {label: "combined", kind: combined, max_time_s: 30, set: {speed: low, pace_schedule: [high]}}
+"""
+    )
+    out = tmp_path / "run"
+    rc = sim.main(["--study", str(study), "--seed", "3", "--out", str(out), "--quiet"])
+    assert rc == 0
+    tr = pd.read_csv(out / "training.csv").set_index("label")
+    assert list(tr.index) == ["drive", "task alone", "combined"]
+    assert pd.isna(tr.loc["drive", "detection_accuracy_pct"])
+    alone = out / tr.loc["task alone", "log"]
+    assert tr.loc["task alone", "detection_accuracy_pct"] >= 0.0
+    assert tr.loc["combined", "detection_accuracy_pct"] >= 0.0
+    from masc.mcaplog import read_log
+
+    keys = {k for k, _m, _t in read_log(alone, None)}
+    assert "surveillance/outcome" in keys and "vehicle/state" not in keys
