@@ -187,6 +187,8 @@ def run_participant(k: int, n: int, opts: SimOptions, ticks: Any = None) -> dict
                     "log": str((logs / tid / "trial.mcap").relative_to(opts.out)),
                 }
             )
+            if ticks is not None:
+                ticks.put(1)
 
     levels = {c: study.levels_of(c) for c in study.condition_ids}
     for pos, cond in enumerate(study.order(k)):
@@ -268,7 +270,9 @@ def run_study(
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps(study.design(), indent=2))
-    total = participants * len(study.condition_ids)
+    # the training phases count in the progress too (they are a good part of the time)
+    per_participant = len(study.condition_ids) + (len(study.training) if opts.training else 0)
+    total = participants * per_participant
     t0 = time.perf_counter()
     results: list[dict[str, Any]] = []
     bar = tqdm(

@@ -153,10 +153,11 @@ def test_exp3_four_participants_every_condition(tmp_path: Path) -> None:
     assert len(kept) > 0 and kept["completed"].all()
 
 
-def test_training_runs_the_task_alone_and_in_combined_phases(tmp_path: Path) -> None:
+def test_training_runs_the_task_alone_and_in_combined_phases(tmp_path: Path, capsys) -> None:
     """Training phases that give only a pace schedule (no urgency) run the surveillance task:
     the surveillance-only phase without a vehicle (the schedule over its time), the combined
-    phase while driving. Both used to run without the task."""
+    phase while driving. Both used to run without the task. The progress bar counts the
+    training phases too."""
     study = tmp_path / "mini.yaml"
     study.write_text(
         """
@@ -176,13 +177,15 @@ surveys: [nasa_tlx]
 restart: {on_obstacle_hit: true, max_restarts: 1}
 training:
   - {label: "drive", max_time_s: 20, set: {speed: low, urgency: none}}
-  - {label: "task alone", kind: surveillance-only, max_time_s: 40, set: {pace_schedule: [low, high]}}
+  - {label: "task alone", kind: surveillance-only, max_time_s: 40,
+     set: {pace_schedule: [low, high]}}
   - {label: "combined", kind: combined, max_time_s: 30, set: {speed: low, pace_schedule: [high]}}
 """
     )
     out = tmp_path / "run"
-    rc = sim.main(["--study", str(study), "--seed", "3", "--out", str(out), "--quiet"])
+    rc = sim.main(["--study", str(study), "--seed", "3", "--out", str(out)])
     assert rc == 0
+    assert "5/5" in capsys.readouterr().err  # 3 training phases + 2 trials
     tr = pd.read_csv(out / "training.csv").set_index("label")
     assert list(tr.index) == ["drive", "task alone", "combined"]
     assert pd.isna(tr.loc["drive", "detection_accuracy_pct"])
