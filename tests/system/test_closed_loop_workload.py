@@ -7,6 +7,7 @@ import pytest
 from masc.mcaplog import read_log
 from masc.trial import run_realtime
 from schemas import TrialConfig
+from services.autonomy.speed_limit import SpeedLimiter
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
@@ -33,5 +34,14 @@ def test_modified_and_adaptive_speed_on_live_estimate(tmp_path):
     live = [a for a in arb if a.workload_ok and a.w is not None and a.e is not None]
     assert len(live) > 100
     assert any(abs(a.beta - 1.0) > 0.05 for a in live)
+    # the limit in use is Eq. 4.2/4.3 of the live w (not the 12.5 m/s fallback); w itself may sit
+    # at one level for the whole trial (a constant high estimate), so the check is the formula
     used = [s for s in lim if not s.fallback and s.w is not None]
-    assert used and len({round(s.speed_max_mps, 1) for s in used}) > 3
+    assert len(used) > 100
+    estimated = {e.w for e in est if e.state == "ok"}
+    assert {s.w for s in used} <= estimated
+    limiter = SpeedLimiter("adaptive")
+    for s in used:
+        expect = limiter.adaptive(s.w, s.tau_h_nm, s.gamma_hat)
+        assert s.speed_max_mps == pytest.approx(expect, abs=1e-6)
+    assert any(abs(s.speed_max_mps - limiter.p.fallback_mps) > 0.5 for s in used)
