@@ -7,6 +7,7 @@ import sys
 import time
 
 import pytest
+import zenoh
 
 from masc.bus import Bus, BusArgs, open_session
 from schemas import HumanTorque, TrialConfig, TrialControl, encode, unstamped
@@ -30,7 +31,12 @@ def test_validated_pubsub_rejects_and_counts(router):
         inbox = Bus(sb, "wheel_gateway", "t1").inbox(["driver/torque"])
         # declare both publishers first and let the routes settle before the first put
         good.publisher("driver/torque")
-        raw = sa.declare_publisher("masc/driver/torque")
+        # the raw puts must not be dropped by congestion control (DROP by default) on a busy
+        # machine, and go out only once the subscriber's route is known
+        raw = sa.declare_publisher(
+            "masc/driver/torque", congestion_control=zenoh.CongestionControl.BLOCK
+        )
+        assert _wait(lambda: raw.matching_status.matching, timeout=10.0)
         time.sleep(0.5)
         for _ in range(3):
             good.publish(
