@@ -7,7 +7,7 @@ the JSON Schema written into MCAP logs all come from it.
 
 from __future__ import annotations
 
-from typing import Annotated, ClassVar
+from typing import Annotated, Any, ClassVar
 
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -48,3 +48,15 @@ class Message(Strict):
     header: Header
     #: Short human description used in docs and the MCAP schema title.
     doc: ClassVar[str] = ""
+
+    @classmethod
+    def zeroed_fields(cls) -> dict[str, Any]:
+        """An unstamped header, every float field 0.0 and every bool False: the base of the
+        `neutral()` builders of scripted messages."""
+        out: dict[str, Any] = {"header": unstamped()}
+        for name, f in cls.model_fields.items():
+            if f.annotation is float:
+                out[name] = 0.0
+            elif f.annotation is bool:
+                out[name] = False
+        return out

@@ -6,7 +6,7 @@ from typing import Annotated, Any, Literal
 
 from pydantic import Field
 
-from .base import Message, NonNeg, unstamped
+from .base import Message, NonNeg
 
 Angle = Annotated[float, Field(ge=-10.0, le=10.0)]
 
@@ -43,17 +43,8 @@ class VehicleState(Message):
         """A state on the road, level, with no slip, acceleration, steering or tyre loads,
         unstamped; `fields` set what matters (pose, speed, station...). For scripted inputs of
         harnesses, benchmarks and tests; validated like any message."""
-        base: dict[str, Any] = {
-            n: 0.0 for n, f in cls.model_fields.items() if f.annotation is float
-        }
-        base.update(
-            header=unstamped(),
-            wheel_loads_n=[0.0] * 4,
-            liftoff=False,
-            rollover=False,
-            on_road=True,
-            finished=False,
-        )
+        base = cls.zeroed_fields()
+        base.update(wheel_loads_n=[0.0] * 4, on_road=True)
         base.update(fields)
         return cls.model_validate(base)
 

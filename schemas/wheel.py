@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from pydantic import Field
 
-from .base import Message, unstamped
+from .base import Message
 
 Torque = Annotated[float, Field(ge=-50.0, le=50.0)]
 
@@ -29,19 +29,8 @@ class WheelState(Message):
     def neutral(cls, **fields: Any) -> WheelState:
         """An engaged wheel at rest in the centre with no torque and nothing pressed, unstamped;
         `fields` set what matters. For scripted inputs of harnesses, benchmarks and tests."""
-        base: dict[str, Any] = dict(
-            header=unstamped(),
-            angle_rad=0.0,
-            rate_radps=0.0,
-            tau_h_nm=0.0,
-            tau_ff_applied_nm=0.0,
-            engaged=True,
-            watchdog_tripped=False,
-            paddle_left=False,
-            paddle_right=False,
-            pedal=0.0,
-            backend="sim",
-        )
+        base = cls.zeroed_fields()
+        base.update(engaged=True, backend="sim")
         base.update(fields)
         return cls.model_validate(base)
 

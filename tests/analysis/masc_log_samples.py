@@ -20,44 +20,26 @@ def _fields(key: str, i: int, t: float) -> dict:
     """Field values (besides the header) of a valid message on `key`; vary with i."""
     f = 0.01 * i
     if key == "vehicle/state":
-        return dict(
+        vs = schemas.VehicleState.neutral(
             x_m=f,
             y_m=-f,
             z_m=0.5,
             yaw_rad=0.1,
-            pitch_rad=0.0,
             roll_rad=0.01,
             u_mps=12.5,
-            v_mps=0.0,
-            r_radps=0.0,
-            ax_mps2=0.0,
             ay_mps2=0.1,
             road_wheel_angle_rad=0.01,
             s_m=12.5 * t,
             lateral_error_m=0.2,
-            heading_error_rad=0.0,
             wheel_loads_n=[6000.0, 6000.0, 7000.0, 7000.0],
-            liftoff=False,
-            rollover=False,
-            on_road=True,
-            finished=False,
             distance_m=12.5 * t,
         )
+        return vs.model_dump(exclude={"header"})
     if key == "vehicle/event":
         return dict(kind="obstacle_hit", s_m=10.0, x_m=1.0, y_m=2.0, obstacle_index=i % 3)
     if key == "wheel/state":
-        return dict(
-            angle_rad=0.1,
-            rate_radps=0.0,
-            tau_h_nm=0.3 + f,
-            tau_ff_applied_nm=0.1,
-            engaged=True,
-            watchdog_tripped=False,
-            paddle_left=False,
-            paddle_right=False,
-            pedal=0.0,
-            backend="sim",
-        )
+        ws = schemas.WheelState.neutral(angle_rad=0.1, tau_h_nm=0.3 + f, tau_ff_applied_nm=0.1)
+        return ws.model_dump(exclude={"header"})
     if key == "wheel/command":
         return dict(tau_ff_nm=0.2, engage=True)
     if key == "driver/torque":
