@@ -44,9 +44,6 @@ def _trial_args(p: argparse.ArgumentParser) -> None:
     add_settings_arg(p)
 
 
-SET_HELP = "change a tuning value of config/FILE.yaml for this run, e.g. nmpc.backend=acados"
-
-
 def add_settings_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--set",
@@ -54,7 +51,8 @@ def add_settings_arg(p: argparse.ArgumentParser) -> None:
         action="append",
         default=[],
         metavar="FILE.KEY=VALUE",
-        help=SET_HELP + " (repeatable)",
+        help="change a tuning value of config/FILE.yaml for this run (repeatable), "
+        "e.g. nmpc.backend=acados",
     )
 
 

@@ -127,8 +127,8 @@ def _run_one(
     participant = None
     if surveillance_only:
         participant = ParticipantCore(cfg, individual=individual)
-        cores = [build_core("wheel_gateway", cfg), SurveillanceCore(cfg, schedule_by="time")]
-        cores.append(participant)
+        wheel = build_core("wheel_gateway", cfg)
+        cores = [wheel, SurveillanceCore(cfg, schedule_by="time"), participant]
     else:
         for c in build_cores(cfg):
             if c.name == "driver":

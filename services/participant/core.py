@@ -210,8 +210,7 @@ class ParticipantCore(Core):
         theta_int = self.steering.update(
             dt, percept, self.view.percept_new, watching, theta, delay, self.view.frame_interval_s
         )
-        evasive = percept is not None and self.steering.avoiding(percept.s_m)
-        arm = self.arm.command(dt, theta_int, theta, rate, load, evasive)
+        arm = self.arm.command(dt, theta_int, theta, rate, load, self.steering.evasive)
         tau = self.arm.felt_nm
         self.tau_h = tau
         d = self.p.driver

@@ -65,6 +65,7 @@ class TwoPointSteering:
         self.seen_obstacles: list[float] = []
         self.theta_near = 0.0
         self.theta_far = 0.0
+        self.evasive = False  # inside the lane change around a seen obstacle at the last update
 
     def path_offset(self, s: float, s_car: float | None = None) -> float:
         """Intended lateral offset at station s, as planned from the car at s_car.
@@ -139,7 +140,7 @@ class TwoPointSteering:
             lim = p.theta_near_max_rad
             dphi += p.k_integral_per_s * min(max(tn, -lim), lim) * dt
         gain = self.adapted_gain(speed, delay_s, frame_interval_s)
-        avoiding = percept is not None and self.avoiding(percept.s_m)
+        avoiding = self.evasive = percept is not None and self.avoiding(percept.s_m)
         if avoiding:
             gain *= p.avoid_gain_boost
         # Human steering rate is bounded (evasive manoeuvres, Breuer 1998): the change of the

@@ -88,9 +88,10 @@ class SimulatedWheelBackend(WheelBackend):
         self.human = human
 
     def read(self, t_s: float) -> WheelReading:
-        h = self.human  # None: stale or absent, hands off
-        hands = Hands.of(h) if h is not None and h.hands_on else None
-        tau_active = float(h.tau_h_nm) if h is not None and hands is not None else 0.0
+        h = self.human  # None: stale or absent
+        on = h is not None and h.hands_on
+        hands = Hands.of(h) if h is not None and on else None
+        tau_active = float(h.tau_h_nm) if h is not None and on else 0.0
         w = self.wheel
         tau_h = hands.torque(tau_active, w.theta, w.omega) if hands else tau_active
         if self.t is None:
