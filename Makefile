@@ -5,14 +5,17 @@ VENV := .venv
 PY := $(VENV)/bin/python
 UV := $(VENV)/bin/uv
 STAMP := $(VENV)/.installed
+# The live workload estimator's model, trained from simulated participants at set-up.
+MODEL := var/workload/model.joblib
 
 # Type-checked: the schema tree and the pure cores.
-TYPED := schemas masc/core.py masc/inprocess.py services/arbiter services/autonomy/planner.py \
+TYPED := schemas masc/runtime/core.py masc/runtime/inprocess.py masc/runtime/processes.py \
+         masc/lab/processes.py world services/arbiter services/autonomy/planner.py \
          services/autonomy/speed_limit.py services/wheel_gateway/envelope.py
 
 .PHONY: setup demo test lint format typecheck pytest browser-deps clean bench
 
-setup: $(STAMP)
+setup: $(STAMP) $(MODEL)
 
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
@@ -20,6 +23,9 @@ $(STAMP): pyproject.toml requirements.lock
 	$(UV) pip install --python $(PY) -q -r requirements.lock
 	$(UV) pip install --python $(PY) -q --no-deps -e .
 	touch $@
+
+$(MODEL): $(STAMP) config/workload.yaml config/workload_sim.yaml config/eyes.yaml config/screen_layout.yaml
+	$(VENV)/bin/masc workload train --simulated --participants 6 --seed 1
 
 # Debian's Chromium for the browser tests (Playwright drives it; no browser download).
 browser-deps:
@@ -35,6 +41,7 @@ demo: setup
 lint: setup
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/ruff format --check .
+	$(VENV)/bin/lint-imports
 
 format: setup
 	$(VENV)/bin/ruff format .

@@ -17,7 +17,7 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
-from masc.metrics import METRIC_KEYS, TEXT_KEYS
+from masc.lab.metrics import METRIC_KEYS, TEXT_KEYS
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,8 @@ from matplotlib.figure import Figure
 from matplotlib.projections.polar import PolarAxes
 
 import schemas
-from masc import mcaplog
-from masc.metrics import METRIC_TOPICS, metrics_and_trace, pair_nearest
+from masc.lab.metrics import METRIC_TOPICS, metrics_and_trace, pair_nearest
+from masc.runtime import mcaplog
 
 from .data import Measure
 
@@ -129,7 +129,7 @@ def _track_xy(
 ) -> tuple[np.ndarray, np.ndarray, list[tuple[float, float]]] | None:
     """Centre line and obstacle positions of the trial's track, if the track can be rebuilt."""
     try:
-        from services.vehicle.track import load_track
+        from world.track import load_track
 
         cfg = json.loads(md["config"])
         track = load_track(str(cfg["track"]), obstacles=False)

@@ -17,8 +17,8 @@ from typing import Literal
 import numpy as np
 import pandas as pd
 
-from masc import mcaplog
-from masc.metrics import METRIC_KEYS, TEXT_KEYS, compute_metrics
+from masc.lab.metrics import METRIC_KEYS, TEXT_KEYS, compute_metrics
+from masc.runtime import mcaplog
 
 from . import plots, stats
 from .data import MEASURES, TrialData, load_trials

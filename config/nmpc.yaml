@@ -48,7 +48,7 @@ servo:
   # wn 4.99 / 4.67 / 5.07 rad/s, zeta 0.506 / 0.490 / 0.532, residual 3.3-3.7 mrad rms on a
   # 39 mrad rms signal (a first-order lag fits worse: tau 0.21 s, 4.4-4.8 mrad rms). The rest is
   # the wheel's Coulomb friction (stick-slip of ~0.2 deg). Re-measure after changing the PID, the
-  # wheel or the steering: `.venv/bin/python -m services.autonomy.servo_id`.
+  # wheel or the steering: `.venv/bin/python -m masc.lab.servo_id`.
   model: second-order
   wn_radps: 4.91
   zeta: 0.51

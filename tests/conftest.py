@@ -11,11 +11,11 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 @pytest.fixture
 def router():
     """A real Zenoh router process on a free loopback port; yields its endpoint."""
-    from masc.bus import free_port
+    from masc.runtime.bus import free_port
 
     port = free_port()
     p = subprocess.Popen(
-        [sys.executable, "-m", "masc.router", "--listen", f"tcp/127.0.0.1:{port}"],
+        [sys.executable, "-m", "masc.runtime.router", "--listen", f"tcp/127.0.0.1:{port}"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )

@@ -1,17 +1,10 @@
-# Every process on this host; the router listens on loopback only.
+# Every process on this host; the router listens on loopback only. The processes are those of the
+# process table (masc/lab/processes.py) whose roles a host of the profile takes.
 name: all-in-one
-description: router and every service as its own process on one machine
+description: router and every process as its own OS process on one machine
 router:
   listen: ["tcp/127.0.0.1:7447"]
-processes:
-  # name: service name (masc.registry); restart: never | on-failure; max_restarts before giving up
-  - {name: vehicle, restart: on-failure, max_restarts: 3}
-  - {name: wheel_gateway, restart: on-failure, max_restarts: 3}
-  - {name: arbiter, restart: on-failure, max_restarts: 3}
-  - {name: autonomy, restart: on-failure, max_restarts: 3}
-  - {name: driver, restart: on-failure, max_restarts: 3}
-  - {name: workload, restart: on-failure, max_restarts: 3}
-  - {name: surveillance, restart: on-failure, max_restarts: 3}
-  # the secondary monitor's page, fed over the bus (http://127.0.0.1:8765/)
-  - {name: surveillance_page, module: services.surveillance.bus_page, needs: surveillance,
-     restart: on-failure, max_restarts: 3}
+  host: local
+hosts:
+  local: {roles: [sim, eye, experimenter]}
+restart: {policy: on-failure, max_restarts: 3}

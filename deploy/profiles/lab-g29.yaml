@@ -1,13 +1,12 @@
 # Lab rig: a Logitech G29 with the CAN shaft-torque sensor (docs/wheel_gateway.md for udev rules
-# and `ip link set can0 up type can bitrate 500000`), everything else simulated on this host.
+# and `ip link set can0 up type can bitrate 500000`), everything else on this host.
 name: lab-g29
 description: G29 + CAN torque sensor on this host; a person drives; router on loopback
 router:
   listen: ["tcp/127.0.0.1:7447"]
+  host: local
+hosts:
+  local: {roles: [sim, eye, experimenter]}
+restart: {policy: on-failure, max_restarts: 3}
 processes:
-  - {name: vehicle, restart: on-failure, max_restarts: 3}
-  - {name: wheel_gateway, restart: on-failure, max_restarts: 3, args: ["--wheel-backend", "hardware"]}
-  - {name: arbiter, restart: on-failure, max_restarts: 3}
-  - {name: autonomy, restart: on-failure, max_restarts: 3}
-  - {name: workload, restart: on-failure, max_restarts: 3}
-  - {name: surveillance, restart: on-failure, max_restarts: 3}
+  wheel_gateway: {args: ["--wheel-backend", "hardware"]}

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import math
 
-from masc.config import load_params
-from masc.core import Core, Inputs, Output
+from masc.runtime.config import load_params
+from masc.runtime.core import Core, Inputs, Output
 from schemas import (
     ArbiterOutput,
     AutonomyPlan,
@@ -24,7 +24,8 @@ from schemas import (
     unstamped,
 )
 from services.arbiter.consolidation import beta_for
-from services.arbiter.params import ArbiterParams, SteeringParams
+from services.arbiter.params import ArbiterParams
+from world.steering import SteeringParams
 
 
 def plan_sample(plan: AutonomyPlan, t_s: float) -> tuple[float, float, bool]:

@@ -1,10 +1,10 @@
-"""Validated tuning of the arbiter (config/arbiter.yaml) and the steering geometry."""
+"""Validated tuning of the arbiter (config/arbiter.yaml)."""
 
 from __future__ import annotations
 
 from pydantic import Field
 
-from masc.config import Params
+from masc.runtime.config import Params
 
 
 class PidParams(Params):
@@ -22,9 +22,3 @@ class ArbiterParams(Params):
     beta_max: float = Field(gt=0)
     use_torque_magnitude: bool
     engage_settle_s: float = Field(ge=0)
-
-
-class SteeringParams(Params):
-    steering_ratio: float = Field(gt=0)
-    wheel_range_deg: float = Field(gt=0)
-    road_wheel_limit_deg: float = Field(gt=0)

@@ -14,8 +14,8 @@ from typing import Literal
 import numpy as np
 from pydantic import Field
 
-from masc.config import Params, load_params
-from masc.core import Core, Inputs, Output
+from masc.runtime.config import Params, load_params
+from masc.runtime.core import Core, Inputs, Output
 from schemas import (
     AutonomyPlan,
     SpeedLimit,
@@ -25,11 +25,12 @@ from schemas import (
     WorkloadEstimate,
     unstamped,
 )
-from services.arbiter.params import SteeringParams
+from schemas.autonomy import PlanStatus
 from services.autonomy.geometric import GeometricParams, GeometricPlanner
 from services.autonomy.planner import PlanRequest, PlanResult
 from services.autonomy.speed_limit import SpeedLimiter
-from services.vehicle.track import Track, load_track
+from world.steering import SteeringParams
+from world.track import Track, load_track
 
 
 class AutonomyParams(Params):
@@ -44,6 +45,12 @@ class AutonomyParams(Params):
     geometric: GeometricParams
 
 
+def _plan_status(status: str) -> PlanStatus:
+    if status in ("ok", "buffered", "safe-stop", "failed"):
+        return status  # type: ignore[return-value]
+    return "failed"
+
+
 def plan_message(res: PlanResult) -> AutonomyPlan:
     return AutonomyPlan(
         header=unstamped(valid=res.status in ("ok", "buffered")),
@@ -51,7 +58,7 @@ def plan_message(res: PlanResult) -> AutonomyPlan:
         dt_s=float(res.dt_s),
         delta_a_rad=[float(v) for v in res.delta_a_rad],
         speed_mps=[float(v) for v in res.speed_mps],
-        status=res.status if res.status in ("ok", "buffered", "safe-stop", "failed") else "failed",
+        status=_plan_status(res.status),
         solver=res.solver[:32],
         solve_time_ms=float(max(0.0, res.solve_time_ms)),
         iterations=int(res.iterations),
@@ -177,6 +184,8 @@ class AutonomyCore(Core):
         the future would leave the arbiter without a plan sample ("plan-expired") until then."""
         if self.latency_s >= 0:
             return self.latency_s
+        if self.receding is None:
+            return 0.0
         rp = self.receding.p
         if rp.latency_mode == "emulated" and rp.latency_source == "fixed":
             return rp.latency_s

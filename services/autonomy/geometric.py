@@ -13,9 +13,9 @@ import time
 import numpy as np
 from pydantic import Field
 
-from masc.config import Params
+from masc.runtime.config import Params
 from services.autonomy.planner import PlanRequest, PlanResult
-from services.vehicle.track import Track
+from world.track import Track
 
 
 class GeometricParams(Params):

@@ -25,6 +25,7 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field, replace
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -51,7 +52,7 @@ from services.autonomy.nmpc_model import (
     soft_load_term,
 )
 from services.autonomy.planner import PlanRequest, PlanResult
-from services.vehicle.track import Track
+from world.track import Track
 
 NREF = 5  # per-node reference: x_r, y_r, cos psi_r, sin psi_r, kappa_r
 BIG = 1.0e20
@@ -119,8 +120,8 @@ def stage_cost(x, uc, ref, u_c, p: NmpcParams):
             + w.speed_weight * (x[IU] - u_c) ** 2
             + w.jerk_weight * uc[1] ** 2
         )
-    w = p.weights.exp1 if p.cost == "exp1" else p.weights.exp3_5  # Eq. 3.3 / Eq. 4.1
-    return w.w2 * e**2 + w.w3 * uc[0] ** 2 + w.w4 * uc[1] ** 2 + w.w5 * soft
+    w1 = p.weights.exp1 if p.cost == "exp1" else p.weights.exp3_5  # Eq. 3.3 / Eq. 4.1
+    return w1.w2 * e**2 + w1.w3 * uc[0] ** 2 + w1.w4 * uc[1] ** 2 + w1.w5 * soft
 
 
 def terminal_state_cost(x, ref, u_c, p: NmpcParams):
@@ -150,7 +151,7 @@ class IpoptBackend:
         self.free_t = free_t
         X = ca.SX.sym("X", NX, N + 1)
         U = ca.SX.sym("U", NU, N)
-        T = ca.SX.sym("T") if free_t else None
+        T = ca.SX.sym("T")  # the free final time (exp1 only; unused otherwise)
         R = ca.SX.sym("R", NREF, N + 1)
         Tpar = ca.SX.sym("Tpar")
         prog_off = ca.SX.sym("prog_off")
@@ -190,7 +191,7 @@ class IpoptBackend:
         self.lbg = np.concatenate(lbg)
         self.ubg = np.concatenate(ubg)
         ip = p.ipopt
-        base = {
+        base: dict[str, Any] = {
             "print_time": False,
             "expand": True,
             "ipopt.print_level": 0,
@@ -508,7 +509,7 @@ class NmpcPlanner:
         )
         t_p = self._horizon(u0)
         X, U, warm, shift = self._guess(req.t_s, x0, t_p, s0)
-        if warm and p.cost == "exp1":
+        if warm and p.cost == "exp1" and self._last is not None:
             t_p = float(np.clip(self._last["tp"], p.horizon.t_min_s, p.horizon.t_max_s))
             X, U, warm, shift = self._guess(req.t_s, x0, t_p, s0)
         stations = self._stations(X[:, :2], s0)

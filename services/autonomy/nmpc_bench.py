@@ -15,6 +15,7 @@ import argparse
 import json
 import math
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -39,7 +40,7 @@ from services.autonomy.nmpc_model import (
 )
 from services.autonomy.planner import PlanResult
 from services.autonomy.receding import RecedingHorizon
-from services.vehicle.track import Track, load_track
+from world.track import Track, load_track
 
 
 @dataclass
@@ -122,7 +123,11 @@ def closed_loop(
     s_end = tr.length_m - 5.0 if s_end_m is None else s_end_m
     x = _start_state(tr, s_start_m, u_start_mps if u_start_mps is not None else p.limits.u_min_mps)
     s, t = s_start_m, 0.0
-    lat_c, min_load, times, iters, statuses = [], math.inf, [], [], {}
+    lat_c: list[float] = []
+    min_load = math.inf
+    times: list[float] = []
+    iters: list[int] = []
+    statuses: dict[str, int] = {}
     speeds = []
     while s < s_end and t < max_time_s:
         out = rh.tick(t, request(t, x, s, speed_max_mps))
@@ -144,10 +149,10 @@ def closed_loop(
             min_load = min(min_load, rl, rr)
         if not np.all(np.isfinite(x)):
             break
-    lat = np.asarray(lat_c)
+    lats = np.asarray(lat_c)
     sp = np.asarray(speeds)
     settled = sp > 0.9 * min(speed_max_mps, p.limits.u_max_mps)  # lane keeping at speed
-    err = np.abs(lat - bias_m)
+    err = np.abs(lats - bias_m)
     return {
         "track": tr.name,
         "speed_max_mps": speed_max_mps,
@@ -157,7 +162,7 @@ def closed_loop(
         "mean_abs_err_m": float(np.mean(err)),
         "mean_abs_err_at_speed_m": float(np.mean(err[settled])) if settled.any() else math.nan,
         "max_abs_err_m": float(np.max(err)),
-        "mean_offset_m": float(np.mean(lat)),
+        "mean_offset_m": float(np.mean(lats)),
         "min_rear_load_n": float(min_load),
         "lift_off": bool(min_load <= 0.0),
         "max_speed_mps": float(np.max(sp)),
@@ -219,7 +224,7 @@ def bench_nmpc(
         s, lat, _ = tr.project(float(x[IX]), float(x[IY]), s)
         lat_c.append(abs(lat))
 
-    def fig(v: list[float]) -> dict:
+    def fig(v: Sequence[float]) -> dict:
         a = np.asarray(v, dtype=float)
         return {
             "median": float(np.median(a)),

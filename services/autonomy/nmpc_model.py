@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 from pydantic import ConfigDict, Field
 
-from masc.config import Params, load_params
+from masc.runtime.config import Params, load_params
 
 NX, NU = 10, 2
 IX, IY, IPSI, IV, IR, IDELTA, IU, IAX, IDA, IDD = range(NX)

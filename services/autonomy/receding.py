@@ -198,15 +198,22 @@ class RecedingHorizon:
     def _on_failure(self, t_s: float, req: PlanRequest, res: PlanResult | None, why: str):
         self.stats["failed"] += 1
         plan = self._plan
-        info = {
-            "solver": res.solver if res is not None else "none",
-            "solve_time_ms": res.solve_time_ms
+        solver = res.solver if res is not None else "none"
+        solve_time_ms = (
+            res.solve_time_ms
             if res is not None and math.isfinite(res.solve_time_ms)
-            else (t_s - self._last_start_s) * 1e3,
-            "iterations": res.iterations if res is not None else 0,
-        }
+            else (t_s - self._last_start_s) * 1e3
+        )
+        iterations = res.iterations if res is not None else 0
         if plan is not None and plan.status in ("ok", "buffered") and t_s <= plan.t_end_s:
-            self._plan = replace(plan, status="buffered", cost=plan.cost, **info)
+            self._plan = replace(
+                plan,
+                status="buffered",
+                cost=plan.cost,
+                solver=solver,
+                solve_time_ms=solve_time_ms,
+                iterations=iterations,
+            )
             return self._plan
         if plan is not None and plan.status == "safe-stop":
             return None  # already stopping; keep that plan

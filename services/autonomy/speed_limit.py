@@ -24,7 +24,7 @@ from typing import Annotated, Literal
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 
 SpeedMode = Literal["low", "high", "constant", "adaptive", "torque-adaptive"]
 MODES: tuple[str, ...] = ("low", "high", "constant", "adaptive", "torque-adaptive")

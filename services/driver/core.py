@@ -14,11 +14,11 @@ import math
 
 from pydantic import Field
 
-from masc.config import Params, load_params
-from masc.core import Core, Inputs, Output
+from masc.runtime.config import Params, load_params
+from masc.runtime.core import Core, Inputs, Output
 from schemas import HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
-from services.arbiter.params import SteeringParams
-from services.vehicle.track import Track, load_track
+from world.steering import SteeringParams
+from world.track import Track, lane_change_offset, load_track
 
 
 class PreviewParams(Params):
@@ -38,27 +38,6 @@ class PreviewParams(Params):
 
 class DriverParams(Params):
     preview: PreviewParams
-
-
-def avoidance_offset(s: float, obstacles_s: list[float], p: PreviewParams) -> float:
-    """Intended lateral offset (left +) at station s around the obstacles seen so far: a smooth
-    (raised-cosine) lane change that reaches the clearance before each obstacle."""
-    off = 0.0
-    for so in obstacles_s:
-        a = so - p.avoid_ramp_in_m
-        b = so + p.avoid_hold_after_m
-        c = b + p.avoid_ramp_out_m
-        if s < a or s > c:
-            continue
-        if s < so:
-            f = 0.5 - 0.5 * math.cos(math.pi * min(1.0, (s - a) / (p.avoid_ramp_in_m * 0.8)))
-        elif s <= b:
-            f = 1.0
-        else:
-            f = 0.5 + 0.5 * math.cos(math.pi * (s - b) / p.avoid_ramp_out_m)
-        if abs(f * p.avoid_offset_m) > abs(off):
-            off = f * p.avoid_offset_m
-    return off
 
 
 class DriverCore(Core):
@@ -86,7 +65,7 @@ class DriverCore(Core):
         u = max(veh.u_mps, 0.0)
         ld = max(p.lookahead_min_m, p.lookahead_time_s * u)
         s_t = veh.s_m + ld
-        off_t = avoidance_offset(s_t, self.seen, p)
+        off_t = lane_change_offset(s_t, self.seen, p)
         # the preview point in the vehicle frame, from what the display shows
         tx, ty = self.track.offset_point(s_t, off_t)
         dx, dy = tx - veh.x_m, ty - veh.y_m

@@ -1,1 +1,17 @@
 """Simulated participant service (sub-models: eyes, ...)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from masc.runtime.core import Core
+    from schemas import TrialConfig
+
+
+def build(cfg: TrialConfig, argv: Sequence[str] = ()) -> Core:
+    """The process table's factory (masc.runtime.service)."""
+    from .core import ParticipantCore
+
+    return ParticipantCore(cfg)

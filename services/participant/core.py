@@ -20,8 +20,8 @@ import math
 
 import numpy as np
 
-from masc.config import load_params
-from masc.core import Core, Inputs, Output
+from masc.runtime.config import load_params
+from masc.runtime.core import Core, Inputs, Output
 from schemas import (
     GazeSample,
     HumanTorque,
@@ -33,8 +33,8 @@ from schemas import (
     WheelState,
     unstamped,
 )
-from services.arbiter.params import SteeringParams
-from services.vehicle.track import Track, load_track
+from world.steering import SteeringParams
+from world.track import Track, load_track
 
 from .attention import Attention
 from .experience import Experience, LoadModel, answer_surveys

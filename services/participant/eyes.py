@@ -31,11 +31,11 @@ import math
 from typing import Annotated
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import Field
 
-from masc.config import Frac, NonNeg, Params, Pos, load_params
+from masc.runtime.config import Frac, NonNeg, Params, Pos, load_params
 from schemas.workload import GazeSampleData
-from services.workload.layout import ScreenLayout, load_layout
+from world.screen import ScreenLayout, load_layout
 
 
 class NormalDist(Params):
@@ -133,15 +133,8 @@ class EyeParams(Params):
         )
 
 
-class _EyesSection(BaseModel):
-    # The file also holds the estimator's sections; only `eyes` is read (and validated) here.
-    model_config = ConfigDict(extra="ignore")
-    eyes: EyePopulation
-
-
 def load_eye_population(overrides: dict | None = None) -> EyePopulation:
-    over = {"eyes": overrides} if overrides else None
-    return load_params("workload", _EyesSection, over).eyes
+    return load_params("eyes", EyePopulation, overrides)
 
 
 class EyeModel:

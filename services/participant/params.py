@@ -9,7 +9,7 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field
 
-from masc.config import NonNeg, Params, Pos, load_params
+from masc.runtime.config import NonNeg, Params, Pos, load_params
 from services.participant.eyes import EyeParams, NormalDist, load_eye_population
 
 

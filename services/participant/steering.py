@@ -17,7 +17,7 @@ yaw gain grows with it) and lower when half a display frame adds to the delay.
 
 The intended path is the centre line plus an avoidance offset around the obstacles the
 participant has seen on the display (the preview driver's lane-change shape,
-services.driver.core.avoidance_offset).
+world.track.lane_change_offset).
 
 Arm (neuromuscular impedance, Pick & Cole 2008; about a moving equilibrium, Hogan 1984):
 tau_h = K (theta_eq - theta) + B (theta_eq' - theta') + noise, theta_eq the intended angle after
@@ -35,9 +35,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from services.arbiter.params import SteeringParams
-from services.driver.core import avoidance_offset
-from services.vehicle.track import Track
+from world.steering import SteeringParams
+from world.track import Track, lane_change_offset
 
 from .params import DriverModelParams, Individual
 from .perception import Frame
@@ -81,7 +80,7 @@ class TwoPointSteering:
             so <= s and s_car < so + p.avoid_hold_after_m for so in self.seen_obstacles
         ):
             return p.avoid_offset_m  # not yet past it: hold the offset lane
-        return avoidance_offset(s, self.seen_obstacles, p)  # type: ignore[arg-type]
+        return lane_change_offset(s, self.seen_obstacles, p)
 
     def visual_angles(self, f: Frame) -> tuple[float, float]:
         """(theta_near, theta_far): directions of the near and far points from the heading."""

@@ -13,7 +13,7 @@ import threading
 import time
 from pathlib import Path
 
-from masc.bus import Bus, BusArgs, add_bus_args, open_session
+from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from schemas import SurveillanceResponse, SurveillanceSet, TrialConfig, TrialControl
 
 from .page import create_app, make_server

@@ -16,7 +16,7 @@ from __future__ import annotations
 from typing import Literal
 
 import schemas
-from masc.core import Core, Inputs, Output
+from masc.runtime.core import Core, Inputs, Output
 from schemas import SurveillanceOutcome, SurveillanceSet, VehicleState, WheelState, unstamped
 from schemas.surveillance import SurveillanceResponse, SurveillanceScreen, SurveillanceSummary
 
@@ -59,7 +59,7 @@ class SurveillanceCore(Core):
         levels = tuple(cfg.pace_schedule) or (cfg.urgency,)
         self.task = SurveillanceTask(self.p, PaceSchedule(levels), cfg.seed)
         if schedule_by == "distance" and track_length_m is None and self.active:
-            from services.vehicle.track import load_track
+            from world.track import load_track
 
             track_length_m = load_track(cfg.track, obstacles=False).length_m
         self.track_length_m = track_length_m

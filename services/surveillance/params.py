@@ -6,7 +6,7 @@ from typing import Annotated, Any
 
 from pydantic import Field
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from schemas.base import Strict
 
 Pos = Annotated[float, Field(gt=0.0)]

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from typing import Any, Literal, Protocol
 
 import schemas
-from masc.core import Inputs
+from masc.runtime.core import Inputs
 from schemas import Header, SurveillanceSet, unstamped
 from schemas.surveillance import Answer, SurveillanceResponse, SurveillanceSummary
 

@@ -15,13 +15,13 @@ import time
 import numpy as np
 
 import schemas
-from masc.core import Inputs
+from masc.runtime.core import Inputs
+from world.track import Segment, Track
 
 from . import model as vm
 from .core import VehicleCore
 from .harness import speed_plan, wheel_state
 from .params import load_vehicle_params
-from .track import Segment, Track
 
 
 def bench_plant(sim_seconds: float = 20.0) -> dict:

@@ -14,12 +14,12 @@ import math
 import numpy as np
 
 import schemas
-from masc.core import Core, Inputs, Output
+from masc.runtime.core import Core, Inputs, Output
 from schemas import AutonomyPlan, VehicleEvent, VehicleState, WheelState
+from world.track import Track, load_track
 
 from . import model as vm
 from .params import VehicleParams, load_vehicle_params
-from .track import Track, load_track
 
 
 def _wrap(a: float) -> float:

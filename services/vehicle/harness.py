@@ -1,7 +1,7 @@
 """Drive a :class:`VehicleCore` with scripted inputs, without the bus (tests and benchmarks).
 
 The inputs are real messages (``WheelState``, ``AutonomyPlan``) delivered into a real
-:class:`masc.core.Inputs`, exactly as the bus shell would deliver them.
+:class:`masc.runtime.core.Inputs`, exactly as the bus shell would deliver them.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import schemas
-from masc.core import Inputs
+from masc.runtime.core import Inputs
 from schemas import AutonomyPlan, VehicleEvent, VehicleState, WheelState
 
 from .core import VehicleCore

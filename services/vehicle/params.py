@@ -10,7 +10,7 @@ from typing import Annotated, Any
 
 from pydantic import BaseModel, ConfigDict, Field
 
-from masc.config import NonNeg, Pos, load_params
+from masc.runtime.config import NonNeg, Pos, load_params
 
 
 class _P(BaseModel):
@@ -147,7 +147,7 @@ def load_vehicle_params(overrides: dict[str, Any] | None = None) -> VehicleParam
     drivers (one source for the steering geometry)."""
     import math
 
-    from masc.config import merge_config, raw_config
+    from masc.runtime.config import merge_config, raw_config
 
     geo = raw_config("steering")
     shared = {

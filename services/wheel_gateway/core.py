@@ -15,8 +15,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from masc.config import load_params
-from masc.core import Core, Inputs, Output
+from masc.runtime.config import load_params
+from masc.runtime.core import Core, Inputs, Output
 from schemas import HumanTorque, TrialConfig, WheelCommand, WheelState, unstamped
 
 from .backends import SimulatedWheelBackend, WheelBackend, WheelReading

@@ -10,7 +10,7 @@ from typing import Literal
 
 from pydantic import Field, model_validator
 
-from masc.config import Params
+from masc.runtime.config import Params
 
 
 class EnvelopeParams(Params):

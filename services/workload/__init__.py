@@ -1,1 +1,23 @@
 """workload service."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from masc.runtime.core import Core
+    from schemas import TrialConfig
+
+
+def build(cfg: TrialConfig, argv: Sequence[str] = ()) -> Core:
+    """The process table's factory (masc.runtime.service): the live estimator with its trained
+    model (`--workload estimator`), else the condition's known workload."""
+    if cfg.workload == "estimator":
+        from .core import WorkloadCore
+        from .models import load_default_bundle
+
+        return WorkloadCore(cfg, load_default_bundle())
+    from .known import KnownWorkloadCore
+
+    return KnownWorkloadCore(cfg)

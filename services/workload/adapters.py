@@ -32,11 +32,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from masc.core import Core, Inputs, Output
+from masc.runtime.core import Core, Inputs, Output
 from schemas import TOPICS, unstamped
 from schemas.workload import EyeTrackerStatus, GazeSample, GazeSampleData
-
-from .layout import ScreenLayout, load_layout
+from world.screen import ScreenLayout, load_layout
 
 
 class DeviceLibraryMissing(ImportError):
@@ -164,7 +163,7 @@ def _f(v: str | None) -> float | None:
 
 
 class McapReplaySource(_ReplayBase):
-    """`eyes/gaze` messages of an MCAP trial log (masc.mcaplog.read_log), in file order."""
+    """`eyes/gaze` messages of an MCAP trial log (masc.runtime.mcaplog.read_log), in file order."""
 
     def __init__(self, path: str | Path, paced: bool = True, key: str = "eyes/gaze",
                  device: str = "mcap-replay") -> None:  # fmt: skip
@@ -174,7 +173,7 @@ class McapReplaySource(_ReplayBase):
         self.device = device
 
     def all_samples(self) -> Iterator[GazeSampleData]:
-        from masc.mcaplog import read_log
+        from masc.runtime.mcaplog import read_log
 
         for key, msg, _log_ns in read_log(self.path, topics=[self.key]):
             if key == self.key and isinstance(msg, GazeSample):

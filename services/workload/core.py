@@ -9,13 +9,13 @@ is true only in state `ok`; consumers use their fallbacks otherwise.
 
 from __future__ import annotations
 
-from masc.core import Core, Inputs, Output
+from masc.runtime.core import Core, Inputs, Output
 from schemas import TrialConfig, unstamped
 from schemas.workload import GazeSample, WorkloadEstimate
+from world.screen import ScreenLayout, load_layout
 
 from .estimator import EstimateData, WorkloadEstimator
 from .features import PupilBaseline
-from .layout import ScreenLayout, load_layout
 from .models import ModelBundle
 from .params import WorkloadParams, load_workload_params
 

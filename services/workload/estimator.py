@@ -28,9 +28,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from schemas.workload import GazeSampleData
+from world.screen import ScreenLayout
 
 from .features import GazeBuffer, PupilBaseline, WindowFeatures, window_features
-from .layout import ScreenLayout
 from .models import ModelBundle, logit, sigmoid
 from .params import WorkloadParams
 

@@ -24,8 +24,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from schemas.workload import GazeSampleData
+from world.screen import AOI_CODE, DRIVING, N_VALID_AOIS, UNKNOWN, ScreenLayout
 
-from .layout import AOI_CODE, DRIVING, N_VALID_AOIS, UNKNOWN, ScreenLayout
 from .params import FeatureParams
 
 #: Bumped whenever the meaning or order of a feature changes (part of the bundle's hash).

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from masc.core import Core, Inputs, Output
+from masc.runtime.core import Core, Inputs, Output
 from schemas import TrialConfig, WorkloadEstimate, unstamped
 
 

@@ -34,6 +34,8 @@ from sklearn.pipeline import Pipeline, make_pipeline
 from sklearn.preprocessing import StandardScaler
 from sklearn.svm import SVC
 
+from masc.runtime.config import REPO_ROOT
+
 from .features import WindowFeatures
 from .params import ModelParams
 
@@ -344,3 +346,35 @@ class ModelBundle:
         if not isinstance(bundle, cls):
             raise ValueError(f"{path}: payload is not a ModelBundle")
         return bundle
+
+
+def default_model_path() -> Path:
+    """The model file the live estimator loads (`training.model_file` of config/workload.yaml,
+    relative to the repository root)."""
+    from .params import load_workload_params
+
+    p = Path(load_workload_params().training.model_file)
+    return p if p.is_absolute() else REPO_ROOT / p
+
+
+def load_default_bundle() -> ModelBundle:
+    """The live estimator's model, checked against the feature configuration in force. A missing
+    or outdated file is an error that says how to make one (`make setup` trains it)."""
+    from world.screen import load_layout
+
+    from .params import feature_hash, load_workload_params
+
+    path = default_model_path()
+    h = feature_hash(load_workload_params().features, load_layout().model_dump())
+    try:
+        return ModelBundle.load(path, expected_hash=h)
+    except (FileNotFoundError, ValueError) as exc:
+        raise ModelUnavailable(
+            f"workload estimator: {exc}. Train the model with "
+            f"`masc workload train --simulated` (from labelled recordings: "
+            f"`masc workload train --sessions MANIFEST.yaml`); `make setup` trains it."
+        ) from None
+
+
+class ModelUnavailable(RuntimeError):
+    """The live estimator has no usable model file."""

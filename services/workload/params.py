@@ -8,8 +8,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from masc.config import Params, load_params
-from services.participant.eyes import EyePopulation
+from masc.runtime.config import Params, load_params
 
 Pos = Annotated[float, Field(gt=0.0)]
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -64,40 +63,12 @@ class TrainingParams(Params):
     model_file: str
 
 
-class SimGlances(Params):
-    """Glance schedule of one urgency level (simple stand-in for the attention model)."""
-
-    pace_s: Pos
-    load: Frac
-    react_median_s: Pos
-    dwell_median_s: Pos
-    dwell_log_sd: NonNeg
-    look_prob: Frac
-    extra_check_prob: Frac
-    elsewhere_prob: Frac
-    elsewhere_dwell_s: Pos
-
-
-class SimulationParams(Params):
-    baseline_recordings: PosInt
-    baseline_recording_s: Pos
-    block_s: Pos
-    blocks: Annotated[list[Literal["low", "high"]], Field(min_length=2)]
-    dwell_scale_log_sd: NonNeg
-    load_sd: NonNeg
-    low: SimGlances
-    high: SimGlances
-    train_fraction: Annotated[float, Field(gt=0.0, lt=1.0)]
-
-
 class WorkloadParams(Params):
     features: FeatureParams
     models: ModelParams
     fusion: FusionParams
     output: OutputParams
     training: TrainingParams
-    simulation: SimulationParams
-    eyes: EyePopulation
 
 
 def load_workload_params(overrides: dict | None = None) -> WorkloadParams:

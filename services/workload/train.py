@@ -12,7 +12,6 @@ schedule at the paces of low (6.5 s) and high (1.5 s) urgency.
 from __future__ import annotations
 
 import csv
-import math
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -25,11 +24,10 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GroupKFold
 
 from schemas.workload import GazeSampleData
-from services.participant.eyes import EyeModel, EyeParams
+from world.screen import ScreenLayout, load_layout
 
 from .estimator import WorkloadEstimator
 from .features import PupilBaseline, WindowArrays, WindowFeatures, window_features
-from .layout import ScreenLayout, load_layout
 from .models import (
     MODEL_NAMES,
     FeatureSVM,
@@ -41,7 +39,7 @@ from .models import (
     logit,
     model_input,
 )
-from .params import SimGlances, WorkloadParams, feature_hash, load_workload_params
+from .params import WorkloadParams, feature_hash, load_workload_params
 
 LABELS = {"low": 0, "high": 1}
 
@@ -61,91 +59,6 @@ class LabelledSession:
             if t0 <= t < t1:
                 return lab
         return None
-
-
-# ---- simulated participants ------------------------------------------------------------------
-def glance_schedule(
-    t0: float, t1: float, g: SimGlances, dwell_scale: float, rng: np.random.Generator
-) -> list[tuple[float, float, str]]:
-    """Glances away from the road during one urgency block: per surveillance set (every pace_s)
-    a glance after a reaction time, sometimes a second check, sometimes a look at the paddles."""
-    out: list[tuple[float, float, str]] = []
-    t_set = t0
-    while t_set < t1:
-        end_set = min(t1, t_set + g.pace_s)
-        cur = t_set
-        if rng.random() < g.look_prob:
-            start = t_set + g.react_median_s * math.exp(rng.normal(0.0, 0.3))
-            dwell = g.dwell_median_s * dwell_scale * math.exp(rng.normal(0.0, g.dwell_log_sd))
-            stop = min(end_set - 0.05, start + max(0.2, dwell))
-            if stop > start:
-                out.append((start, stop, "surveillance"))
-                cur = stop
-                if rng.random() < g.elsewhere_prob and cur + g.elsewhere_dwell_s < end_set:
-                    out.append((cur, cur + g.elsewhere_dwell_s, "elsewhere"))
-                    cur += g.elsewhere_dwell_s
-                if rng.random() < g.extra_check_prob:
-                    s2 = cur + 0.8 + rng.exponential(0.5)
-                    e2 = min(end_set - 0.05, s2 + 0.6 * max(0.2, dwell))
-                    if e2 - s2 > 0.15:
-                        out.append((s2, e2, "surveillance"))
-        t_set += g.pace_s
-    return out
-
-
-def _target_at(glances: list[tuple[float, float, str]], t: float, i: int) -> tuple[str, int]:
-    while i < len(glances) and glances[i][1] <= t:
-        i += 1
-    if i < len(glances) and glances[i][0] <= t < glances[i][1]:
-        return glances[i][2], i
-    return "driving", i
-
-
-def simulate_participant(
-    pid: int, params: WorkloadParams, layout: ScreenLayout, seed: int
-) -> LabelledSession:
-    sim = params.simulation
-    rate = params.features.sample_rate_hz
-    pseed = int(seed) * 100_003 + int(pid)
-    eye = EyeModel(EyeParams.draw(params.eyes, pseed), seed=pseed, layout=layout, rate_hz=rate)
-    rng = np.random.default_rng([pseed, 0x6A])
-    dwell_scale = math.exp(rng.normal(0.0, sim.dwell_scale_log_sd))
-    load_off = rng.normal(0.0, sim.load_sd)
-    k = 0
-    # Pupil baseline: the protocol's recordings, looking at the road, no secondary task.
-    recordings = []
-    for _ in range(sim.baseline_recordings):
-        rec = []
-        for _ in range(round(sim.baseline_recording_s * rate)):
-            rec.append(eye.sample(k / rate, "driving", 0.0))
-            k += 1
-        recordings.append(rec)
-    baseline = PupilBaseline.from_samples(recordings)
-    samples: list[GazeSampleData] = []
-    segments = []
-    t_start = k / rate
-    for b, name in enumerate(sim.blocks):
-        g = sim.low if name == "low" else sim.high
-        t0 = t_start + b * sim.block_s
-        t1 = t0 + sim.block_s
-        segments.append((t0, t1, LABELS[name]))
-        glances = glance_schedule(t0, t1, g, dwell_scale, rng)
-        load = float(min(1.0, max(0.0, g.load + load_off)))
-        gi = 0
-        while k / rate < t1 - 1e-9:
-            t = k / rate
-            target, gi = _target_at(glances, t, gi)
-            samples.append(eye.sample(t, target, load))
-            k += 1
-    return LabelledSession(f"sim-{seed}-{pid:03d}", baseline, samples, segments)
-
-
-def simulate_sessions(
-    n: int, seed: int, params: WorkloadParams | None = None, layout: ScreenLayout | None = None
-) -> list[LabelledSession]:
-    params = params or load_workload_params()
-    layout = layout or load_layout()
-    return [simulate_participant(i, params, layout, seed) for i in range(n)]
 
 
 # ---- recorded sessions -----------------------------------------------------------------------
@@ -456,29 +369,3 @@ def evaluate(
             ys["fused"].append(lab)
             yh["fused"].append(int(est.p_high >= 0.5))
     return {n: prf(np.array(ys[n]), np.array(yh[n])) for n in ys if ys[n]}
-
-
-def evaluate_simulated(
-    participants: int, seed: int, params: WorkloadParams | None = None
-) -> dict[str, Any]:
-    """Simulate N participants, train on the first `train_fraction`, evaluate on the rest."""
-    params = params or load_workload_params()
-    layout = load_layout()
-    sessions = simulate_sessions(participants, seed, params, layout)
-    n_train = max(
-        params.models.calibration_folds, round(participants * params.simulation.train_fraction)
-    )
-    if n_train >= participants:
-        raise ValueError(
-            f"{participants} participants leave none held out; use at least {n_train + 1}"
-        )
-    bundle = train(sessions[:n_train], params, layout)
-    scores = evaluate(bundle, sessions[n_train:], params, layout)
-    return {
-        "participants": participants,
-        "seed": seed,
-        "trained_on": n_train,
-        "held_out": participants - n_train,
-        "fusion_weights": bundle.fusion_weights,
-        "scores": scores,
-    }

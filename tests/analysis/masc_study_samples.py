@@ -11,7 +11,7 @@ import pandas as pd
 from masc_log_samples import header
 
 import schemas
-from masc import mcaplog
+from masc.runtime import mcaplog
 
 FACTORS3 = {
     "consolidation": ["none", "adaptive"],

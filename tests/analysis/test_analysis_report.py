@@ -115,7 +115,7 @@ def test_recompute_metrics_from_logs(tmp_path: Path) -> None:
     df.to_csv(d / "trials.csv", index=False)
     analyze(d, trial_plots="none", recompute_metrics=True, progress=None)
     long = pd.read_csv(d / "summary_long.csv").set_index(["measure", "condition"])
-    from masc.metrics import compute_metrics
+    from masc.lab.metrics import compute_metrics
 
     m = compute_metrics(d / "t.mcap")
     others = df.loc[(df["condition"] == "low-low") & (df["participant"] != "sub-01"),

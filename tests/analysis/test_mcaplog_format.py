@@ -16,7 +16,7 @@ from masc_log_samples import sample_message
 from mcap.reader import make_reader
 
 import schemas
-from masc import mcaplog
+from masc.runtime import mcaplog
 from schemas.codec import json_schema
 
 MD = {"trial_id": "t1", "participant": "sub-07", "obstacles_s": "[100.0]"}

@@ -10,8 +10,7 @@ import pytest
 from masc_log_samples import header
 
 import schemas
-from masc import mcaplog
-from masc.metrics import (
+from masc.lab.metrics import (
     METRIC_KEYS,
     StageDefinition,
     compute_metrics,
@@ -19,6 +18,7 @@ from masc.metrics import (
     compute_trace,
     write_metrics,
 )
+from masc.runtime import mcaplog
 
 DT = 0.01  # 100 Hz
 
@@ -172,7 +172,7 @@ def test_from_log_equals_from_messages(tmp_path: Path) -> None:
 
 
 def test_faults_flag_only_after_engagement():
-    from masc.metrics import compute_metrics_from_messages
+    from masc.lab.metrics import compute_metrics_from_messages
     from schemas import ArbiterOutput, unstamped
 
     def arb(t, plan_ok, flags):
@@ -190,8 +190,8 @@ def test_faults_flag_only_after_engagement():
 
 
 def test_faults_read_from_a_log_file(tmp_path):
-    from masc.mcaplog import TrialLogWriter
-    from masc.metrics import compute_metrics
+    from masc.lab.metrics import compute_metrics
+    from masc.runtime.mcaplog import TrialLogWriter
     from schemas import ArbiterOutput, unstamped
 
     with TrialLogWriter(tmp_path / "t.mcap", {"obstacles_s": "[]", "track_length_m": "100"}) as w:

@@ -6,7 +6,7 @@ import pytest
 from services.autonomy.nmpc import NmpcPlanner
 from services.autonomy.nmpc_bench import bench_nmpc, closed_loop
 from services.autonomy.planner import PlanRequest
-from services.vehicle.track import load_track
+from world.track import load_track
 
 
 def test_closed_loop_low_speed_tracks_the_centre_line():

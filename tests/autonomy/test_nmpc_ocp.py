@@ -8,7 +8,7 @@ import pytest
 from services.autonomy.nmpc import NmpcPlanner
 from services.autonomy.nmpc_model import COSTS, ax_bounds, load_nmpc_params
 from services.autonomy.planner import PlanRequest
-from services.vehicle.track import load_track
+from world.track import load_track
 
 TRACK = load_track("1", obstacles=False)
 S_STRAIGHT = 30.0  # the reference tracks start with a 100 m straight

@@ -10,10 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from masc.mcaplog import read_log
-from masc.trial import run_inprocess
+from masc.lab.servo_id import fit, ramp_profile, record
+from masc.lab.trial import run_inprocess
+from masc.runtime.mcaplog import read_log
 from schemas import TrialConfig
-from services.autonomy.servo_id import fit, ramp_profile, record
 
 pytestmark = pytest.mark.slow
 

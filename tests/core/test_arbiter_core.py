@@ -4,7 +4,7 @@ import math
 
 import pytest
 
-from masc.core import Inputs
+from masc.runtime.core import Inputs
 from schemas import AutonomyPlan, TrialConfig, WheelState, WorkloadEstimate, unstamped
 from services.arbiter.consolidation import beta_adaptive
 from services.arbiter.core import ArbiterCore, plan_sample

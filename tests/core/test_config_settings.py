@@ -9,8 +9,8 @@ import sys
 
 import pytest
 
-from masc import config
-from masc.cli import main as masc_main
+from masc.lab.cli import main as masc_main
+from masc.runtime import config
 from services.autonomy.nmpc_model import load_nmpc_params
 
 

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from services.autonomy.core import AutonomyParams
 from services.autonomy.geometric import GeometricPlanner
 from services.autonomy.planner import PlanRequest
-from services.vehicle.track import load_track
+from world.track import load_track
 
 
 def planner(bias=0.0, track="1"):

@@ -1,6 +1,6 @@
 """The input tracker: alive, rate_ok, valid, as data."""
 
-from masc.core import Inputs, InputTracker
+from masc.runtime.core import Inputs, InputTracker
 from schemas import HumanTorque, unstamped
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from services.vehicle.track import ROAD_HALF_WIDTH_M, generate, load_track
+from world.track import ROAD_HALF_WIDTH_M, generate, load_track
 
 
 def test_reference_tracks_similar_difficulty():

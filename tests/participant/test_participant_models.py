@@ -1,5 +1,5 @@
 """Qualitative behaviour of the simulated participant's sub-models, with hand-built inputs
-(services/participant/harness.py: the model on the simulated wheel and a single-track vehicle)."""
+(masc/lab/participant_harness.py: the model on the simulated wheel and a single-track vehicle)."""
 
 from __future__ import annotations
 
@@ -8,12 +8,12 @@ import math
 import numpy as np
 import pytest
 
-from masc.core import Inputs
+from masc.lab.participant_harness import run_loop
+from masc.runtime.core import Inputs
 from schemas import SurveillanceSet, TrialConfig, VehicleState, unstamped
 from services.participant.attention import Attention, Observer
 from services.participant.core import ParticipantCore
 from services.participant.experience import Experience, answer_surveys
-from services.participant.harness import run_loop
 from services.participant.params import Individual, load_participant_params
 from services.participant.perception import DisplayView
 
@@ -243,8 +243,8 @@ def test_core_contract_outputs() -> None:
 def test_answers_follow_what_the_screen_shows(tmp_path) -> None:
     """With the screen's content (surveillance/screen) the participant's answers are informed:
     most answered sets are right, far above the 50 % of guessing."""
-    from masc.mcaplog import read_log
-    from masc.trial import run_inprocess
+    from masc.lab.trial import run_inprocess
+    from masc.runtime.mcaplog import read_log
 
     cfg = TrialConfig(trial_id="obs", track="gen:3:450", driver="model", autonomy="geometric",
                       obstacles=False, urgency="low", participant_seed=4)  # fmt: skip
@@ -264,10 +264,10 @@ def test_avoidance_holds_the_offset_lane_until_the_car_has_passed() -> None:
     """The lane change moves the lane it steers for: while the car has not passed the obstacle,
     points beyond the obstacle (the far point) lie on the offset lane; once it is clear, the
     return ramp starts."""
-    from masc.config import load_params
-    from services.arbiter.params import SteeringParams
+    from masc.runtime.config import load_params
     from services.participant.steering import TwoPointSteering
-    from services.vehicle.track import load_track
+    from world.steering import SteeringParams
+    from world.track import load_track
 
     d = P.driver
     ind = Individual.draw(P, "default", 0)

@@ -11,8 +11,8 @@ import numpy as np
 import pytest
 from scipy.signal import welch
 
-from masc.mcaplog import read_log
-from masc.trial import run_inprocess
+from masc.lab.trial import run_inprocess
+from masc.runtime.mcaplog import read_log
 from schemas import TrialConfig
 
 
@@ -89,7 +89,7 @@ def test_acados_nmpc_with_the_participant(tmp_path: Path, monkeypatch) -> None:
     in-silico studies' `--set nmpc.backend=acados`): the trial completes in the lane, the plan's
     failed solves recovering (a failed solve used to leave every later one failing)."""
     pytest.importorskip("acados")
-    from masc import config
+    from masc.runtime import config
 
     monkeypatch.setenv(config.SETTINGS_ENV, "")  # restored after the test
     config.apply_settings({"nmpc": {"backend": "acados"}})

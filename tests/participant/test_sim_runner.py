@@ -1,4 +1,4 @@
-"""The in-silico study runner (masc/sim.py)."""
+"""The in-silico study runner (masc/lab/sim.py)."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ from pathlib import Path
 import pandas as pd
 import pytest
 
-from masc import sim
-from masc.metrics import METRIC_KEYS
-from masc.studies import load_study
+from masc.lab import sim
+from masc.lab.metrics import METRIC_KEYS
+from masc.lab.studies import load_study
 
 COLUMNS = [
     "participant",
@@ -192,7 +192,7 @@ training:
     alone = out / tr.loc["task alone", "log"]
     assert tr.loc["task alone", "detection_accuracy_pct"] >= 0.0
     assert tr.loc["combined", "detection_accuracy_pct"] >= 0.0
-    from masc.mcaplog import read_log
+    from masc.runtime.mcaplog import read_log
 
     keys = {k for k, _m, _t in read_log(alone, None)}
     assert "surveillance/outcome" in keys and "vehicle/state" not in keys

@@ -1,4 +1,4 @@
-"""Latin squares and study presets (masc/studies.py, studies/*.yaml)."""
+"""Latin squares and study presets (masc/lab/studies.py, studies/*.yaml)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from masc import studies as S  # noqa: N812 - short alias for the module under test
+from masc.lab import studies as S  # noqa: N812 - short alias for the module under test
 
 
 def _is_latin(rows: list[list[int]], n: int) -> bool:

@@ -7,7 +7,7 @@ import itertools
 import pytest
 
 import schemas
-from masc.core import Inputs
+from masc.runtime.core import Inputs
 from schemas import Header, SurveillanceOutcome, SurveillanceSet, VehicleState, WheelState
 from schemas.surveillance import SurveillanceResponse
 from services.surveillance.core import SurveillanceCore
@@ -269,7 +269,7 @@ def test_shutdown_leaves_the_screen_idle_and_drops_the_open_set():
 def test_screen_describes_what_is_drawn():
     """surveillance/screen: threat size and contrast > 0 exactly for danger sets, smaller for
     harder sets; it carries no truth label."""
-    from masc.core import Inputs
+    from masc.runtime.core import Inputs
     from schemas import SurveillanceScreen
 
     assert "truth" not in SurveillanceScreen.model_fields

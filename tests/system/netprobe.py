@@ -6,7 +6,7 @@ import json
 import sys
 import time
 
-from masc.bus import Bus, BusArgs, open_session
+from masc.runtime.bus import Bus, BusArgs, open_session
 
 
 def main() -> None:

@@ -9,7 +9,7 @@ import time
 import pytest
 import zenoh
 
-from masc.bus import Bus, BusArgs, open_session
+from masc.runtime.bus import Bus, BusArgs, open_session
 from schemas import HumanTorque, TrialConfig, TrialControl, encode, unstamped
 
 pytestmark = pytest.mark.bus
@@ -75,7 +75,7 @@ def test_publisher_permission_enforced_locally(router):
 
 def test_service_before_router_then_router_starts(tmp_path):
     """A client started before its router waits and connects when the router comes up."""
-    from masc.bus import free_port
+    from masc.runtime.bus import free_port
 
     port = free_port()
     ep = f"tcp/127.0.0.1:{port}"
@@ -86,8 +86,8 @@ def test_service_before_router_then_router_starts(tmp_path):
         [
             sys.executable,
             "-m",
-            "masc.service",
-            "workload",
+            "masc.runtime.service",
+            "services.workload",
             "--trial-config",
             str(cfg_path),
             "--connect",
@@ -99,7 +99,7 @@ def test_service_before_router_then_router_starts(tmp_path):
     time.sleep(1.5)
     assert svc.poll() is None, "service must not exit when its router is absent"
     router = subprocess.Popen(
-        [sys.executable, "-m", "masc.router", "--listen", ep], stdout=subprocess.PIPE
+        [sys.executable, "-m", "masc.runtime.router", "--listen", ep], stdout=subprocess.PIPE
     )
     try:
         router.stdout.readline()
@@ -140,8 +140,8 @@ def test_liveliness_token_gone_on_kill(router, tmp_path):
             [
                 sys.executable,
                 "-m",
-                "masc.service",
-                "workload",
+                "masc.runtime.service",
+                "services.workload",
                 "--trial-config",
                 str(tmp_path / "c.json"),
                 "--connect",

@@ -4,8 +4,8 @@ before the estimate is `ok` both use their fallbacks."""
 
 import pytest
 
-from masc.mcaplog import read_log
-from masc.trial import run_realtime
+from masc.lab.trial import run_realtime
+from masc.runtime.mcaplog import read_log
 from schemas import TrialConfig
 from services.autonomy.speed_limit import SpeedLimiter
 

@@ -9,7 +9,7 @@ import time
 
 import pytest
 
-from masc.bus import Bus, BusArgs, free_port, open_session
+from masc.runtime.bus import Bus, BusArgs, free_port, open_session
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
@@ -25,7 +25,8 @@ def _alive(pid: int) -> bool:
 def test_up_supervises_and_stops_on_ctrl_c(tmp_path):
     port = free_port()
     up = subprocess.Popen(
-        [sys.executable, "-m", "masc.cli", "up", "--port", str(port), "--workdir", str(tmp_path)],
+        [sys.executable, "-m", "masc.lab.cli", "up", "--port", str(port),
+         "--workdir", str(tmp_path)],
         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
     )  # fmt: skip
     try:

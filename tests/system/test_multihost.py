@@ -55,12 +55,12 @@ def _in(ns: str, *argv: str, **kw) -> subprocess.Popen:
 
 def test_link_cut_and_restore_across_hosts(hosts, tmp_path):
     ep = f"tcp/{SIM_IP}:7447"
-    router = _in(hosts["sim"], "-m", "masc.router", "--listen", ep, stdout=subprocess.PIPE)
+    router = _in(hosts["sim"], "-m", "masc.runtime.router", "--listen", ep, stdout=subprocess.PIPE)
     router.stdout.readline()
     cfg = TrialConfig(trial_id="mh", workload="known:60", t0_mono_ns=time.monotonic_ns())
     (tmp_path / "c.json").write_text(cfg.model_dump_json())
-    svc = _in(hosts["eye"], "-m", "masc.service", "workload", "--trial-config",
-              str(tmp_path / "c.json"), "--connect", ep)  # fmt: skip
+    svc = _in(hosts["eye"], "-m", "masc.runtime.service", "services.workload",
+              "--trial-config", str(tmp_path / "c.json"), "--connect", ep)  # fmt: skip
     probe_s = 26.0
     probe = _in(hosts["sim"], "tests/system/netprobe.py", ep, str(probe_s), stdout=subprocess.PIPE,
                 text=True, cwd=os.getcwd())  # fmt: skip

@@ -3,7 +3,7 @@ avoids the obstacles (in-process runs)."""
 
 import pytest
 
-from masc.trial import run_inprocess
+from masc.lab.trial import run_inprocess
 from schemas import TrialConfig
 
 pytestmark = pytest.mark.slow

@@ -8,9 +8,9 @@ import urllib.request
 
 import pytest
 
-from masc.bus import free_port
-from masc.mcaplog import read_log
-from masc.trial import run_realtime
+from masc.lab.trial import run_realtime
+from masc.runtime.bus import free_port
+from masc.runtime.mcaplog import read_log
 from schemas import TrialConfig
 
 pytestmark = [pytest.mark.bus, pytest.mark.browser, pytest.mark.slow]

@@ -5,8 +5,8 @@ import signal
 
 import pytest
 
-from masc.mcaplog import read_log
-from masc.trial import run_inprocess, run_lockstep, run_realtime
+from masc.lab.trial import run_inprocess, run_lockstep, run_realtime
+from masc.runtime.mcaplog import read_log
 from schemas import TrialConfig
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
@@ -130,7 +130,7 @@ def test_frozen_arbiter_wheel_torque_ramps_to_zero(tmp_path):
     zero = [w for w in after if w.tau_ff_applied_nm == 0.0 and not w.engaged]
     assert zero, "torque reached zero"
     # deadline 50 ms + ramp at the down-rate from at most the envelope's maximum + one period
-    from masc.config import load_params
+    from masc.runtime.config import load_params
     from services.wheel_gateway.params import WheelGatewayParams
 
     env = load_params("wheel_gateway", WheelGatewayParams).envelope

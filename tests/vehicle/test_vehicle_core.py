@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import schemas
-from masc.core import Inputs
+from masc.runtime.core import Inputs
 from services.vehicle.core import VehicleCore
 from services.vehicle.harness import drive, speed_plan, wheel_state
 from services.vehicle.params import load_vehicle_params
-from services.vehicle.track import Segment, Track, load_track
+from world.track import Segment, Track, load_track
 
 CFG = schemas.TrialConfig(track="1", obstacles=False)
 

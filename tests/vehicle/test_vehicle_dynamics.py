@@ -12,7 +12,7 @@ import schemas
 from services.vehicle.core import VehicleCore
 from services.vehicle.harness import drive
 from services.vehicle.params import load_vehicle_params
-from services.vehicle.track import Segment, Track
+from world.track import Segment, Track
 
 CFG = schemas.TrialConfig(track="1", obstacles=False)
 

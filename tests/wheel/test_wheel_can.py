@@ -9,7 +9,7 @@ import uuid
 import can
 import pytest
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from services.wheel_gateway.backends import CanTorqueSensor
 from services.wheel_gateway.can_frame import (
     FRAME_DLC,

@@ -7,8 +7,8 @@ import math
 
 import pytest
 
-from masc.config import load_params
-from masc.core import Inputs
+from masc.runtime.config import load_params
+from masc.runtime.core import Inputs
 from schemas import TOPICS, HumanTorque, TrialConfig, WheelCommand, WheelState, unstamped
 from services.wheel_gateway.backends import SimulatedWheelBackend, WheelReading
 from services.wheel_gateway.core import WheelGatewayCore

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from schemas import TOPICS
 from services.wheel_gateway.envelope import Mode, Reason, TorqueEnvelope, rate_bounds
 from services.wheel_gateway.params import EnvelopeParams, WheelGatewayParams

@@ -11,7 +11,7 @@ from typing import ClassVar
 import can
 import pytest
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from services.wheel_gateway.backends import CanTorqueSensor, HardwareBackend, make_backend
 from services.wheel_gateway.can_frame import encode_torque_frame
 from services.wheel_gateway.g29 import (

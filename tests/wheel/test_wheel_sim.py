@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from masc.config import load_params
+from masc.runtime.config import load_params
 from schemas import HumanTorque, unstamped
 from services.wheel_gateway.backends import SimulatedWheelBackend
 from services.wheel_gateway.params import SimWheelParams, TorqueSensorParams, WheelGatewayParams

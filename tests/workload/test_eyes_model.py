@@ -5,10 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from masc.lab.workload_sim import _target_at, glance_schedule, load_simulation_params
 from services.participant.eyes import EyeModel, EyeParams, load_eye_population
-from services.workload.layout import load_layout
-from services.workload.params import load_workload_params
-from services.workload.train import _target_at, glance_schedule
+from world.screen import load_layout
 
 RATE = 30.0
 
@@ -52,12 +51,12 @@ def test_pupil_follows_load_with_a_lag(pop):
 
 
 def test_faster_pace_less_time_on_road(pop):
-    params = load_workload_params()
+    sim = load_simulation_params()
     layout = load_layout()
     rng = np.random.default_rng(0)
     e = {}
     for name in ("low", "high"):
-        g = getattr(params.simulation, name)
+        g = getattr(sim, name)
         glances = glance_schedule(0.0, 120.0, g, 1.0, rng)
         m = EyeModel(EyeParams.draw(pop, 11), seed=11, layout=layout)
         gi = 0

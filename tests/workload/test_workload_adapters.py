@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from masc.stamp import stamp
+from masc.runtime.stamp import stamp
 from schemas.workload import GazeSample, GazeSampleData
 from services.participant.eyes import EyeModel, EyeParams, load_eye_population
 from services.workload.adapters import (
@@ -24,8 +24,8 @@ from services.workload.adapters import (
     TrackerLink,
     make_sample,
 )
-from services.workload.layout import load_layout
 from services.workload.train import write_gaze_csv
+from world.screen import load_layout
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_csv_replay_recomputes_aoi(tmp_path: Path):
 
 
 def test_mcap_replay(tmp_path: Path, samples):
-    mcaplog = pytest.importorskip("masc.mcaplog")
+    mcaplog = pytest.importorskip("masc.runtime.mcaplog")
     path = tmp_path / "trial.mcap"
     with mcaplog.TrialLogWriter(path, {"trial_id": "t1"}) as w:
         for i, s in enumerate(samples):

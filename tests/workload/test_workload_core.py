@@ -5,26 +5,28 @@ from __future__ import annotations
 
 import pytest
 
-from masc.core import Inputs
-from masc.inprocess import InProcessRunner
+from masc.lab.workload_sim import load_simulation_params, simulate_sessions
+from masc.runtime.core import Inputs
+from masc.runtime.inprocess import InProcessRunner
 from schemas import TrialConfig
 from schemas.workload import GazeSample, GazeSampleData, WorkloadEstimate
-from services.participant.eyes import EyeModel, EyeParams
+from services.participant.eyes import EyeModel, EyeParams, load_eye_population
 from services.workload.adapters import EyesCore, SimulatedEyesSource, TrackerLink
 from services.workload.core import GAZE, OUT, WorkloadCore
 from services.workload.features import PupilBaseline
-from services.workload.layout import load_layout
 from services.workload.params import load_workload_params
-from services.workload.train import simulate_sessions, train
+from services.workload.train import train
+from world.screen import load_layout
 
-SMALL = {"simulation": {"block_s": 30.0}, "models": {"hmm_iterations": 15}}
+SMALL = {"models": {"hmm_iterations": 15}}
+SMALL_SIM = {"block_s": 30.0}
 
 
 @pytest.fixture(scope="module")
 def setup():
     params = load_workload_params(SMALL)
     layout = load_layout()
-    sessions = simulate_sessions(4, 5, params, layout)
+    sessions = simulate_sessions(4, 5, params, layout, load_simulation_params(SMALL_SIM))
     bundle = train(sessions[:3], params, layout)
     return params, layout, bundle, sessions[3]
 
@@ -106,7 +108,7 @@ def test_tracker_disconnect_and_reconnect_in_process(setup):
     for 3 s: the estimate reports no-eye-data within 1 s, the link reports the disconnect and the
     reconnect, and the estimate returns to ok."""
     params, layout, bundle, _ = setup
-    pop = params.eyes
+    pop = load_eye_population()
     model = EyeModel(EyeParams.draw(pop, 77), seed=77, layout=layout)
     src = SimulatedEyesSource(
         model, lambda t: ("surveillance" if int(t) % 5 == 0 else "driving", 0.5)

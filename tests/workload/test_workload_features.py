@@ -15,8 +15,8 @@ from services.workload.features import (
     transition_matrix,
     window_features,
 )
-from services.workload.layout import DRIVING, ELSEWHERE, SURVEILLANCE, UNKNOWN, load_layout
 from services.workload.params import load_workload_params
+from world.screen import DRIVING, ELSEWHERE, SURVEILLANCE, UNKNOWN, load_layout
 
 RATE = 30.0
 

@@ -4,17 +4,16 @@ from __future__ import annotations
 
 import pytest
 
-from services.workload.cli import main
-from services.workload.layout import load_layout
+from masc.lab.workload_cli import main
+from masc.lab.workload_sim import evaluate_simulated, load_simulation_params
 from services.workload.models import MODEL_NAMES, ModelBundle
 from services.workload.params import feature_hash, load_workload_params
-from services.workload.train import evaluate_simulated
+from world.screen import load_layout
 
 
 @pytest.mark.slow
 def test_fusion_at_least_as_good_as_best_single_model():
-    params = load_workload_params({"simulation": {"block_s": 40.0}})
-    rep = evaluate_simulated(8, seed=3, params=params)
+    rep = evaluate_simulated(8, seed=3, sim=load_simulation_params({"block_s": 40.0}))
     sc = rep["scores"]
     assert rep["held_out"] == 4
     assert set(MODEL_NAMES) <= set(sc)

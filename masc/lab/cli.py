@@ -58,7 +58,7 @@ def add_settings_arg(p: argparse.ArgumentParser) -> None:
 
 def apply_cli_settings(items: list[str], prog: str) -> bool:
     """Apply --set items; print the error and return False on a bad one."""
-    from masc.config import apply_settings, parse_settings
+    from masc.runtime.config import apply_settings, parse_settings
 
     try:
         apply_settings(parse_settings(items))
@@ -70,7 +70,7 @@ def apply_cli_settings(items: list[str], prog: str) -> bool:
 
 def default_autonomy() -> str:
     """The autonomy used when --autonomy is not given (config/autonomy.yaml `default`)."""
-    from masc.config import load_params
+    from masc.runtime.config import load_params
     from services.autonomy.core import AutonomyParams
 
     return load_params("autonomy", AutonomyParams).default
@@ -131,7 +131,7 @@ class Progress:
 
 
 def cmd_trial(a: argparse.Namespace) -> int:
-    from masc.trial import run_trial
+    from masc.lab.trial import run_trial
 
     if not apply_cli_settings(a.settings, "masc trial"):
         return 2
@@ -159,7 +159,7 @@ def cmd_trial(a: argparse.Namespace) -> int:
 
 
 def cmd_demo(a: argparse.Namespace) -> int:
-    from masc.trial import run_realtime
+    from masc.lab.trial import run_realtime
 
     cfg = TrialConfig(
         trial_id="demo",
@@ -203,9 +203,9 @@ def _trial_plot(out: Path, title: str) -> Path:
 
 
 def cmd_up(a: argparse.Namespace) -> int:
-    from masc.bus import Bus, open_session
-    from masc.launcher import Launcher, load_profile
-    from masc.registry import services_for
+    from masc.lab.processes import PROCESSES
+    from masc.runtime.bus import Bus, open_session
+    from masc.runtime.launcher import Launcher, load_profile
     from schemas import ProcessStates, unstamped
 
     cfg = TrialConfig(
@@ -217,8 +217,7 @@ def cmd_up(a: argparse.Namespace) -> int:
         t0_mono_ns=time.monotonic_ns() + 3_000_000_000,
     )
     profile = load_profile(a.profile)
-    launcher = Launcher(profile, cfg, Path(a.workdir), "realtime", a.port, services_for(cfg))
-    launcher.host = a.host
+    launcher = Launcher(profile, PROCESSES, cfg, Path(a.workdir), "realtime", a.port, host=a.host)
     launcher.start()
     print(
         f"profile {profile.name}: router on {launcher.router_endpoints}; Ctrl-C stops", flush=True
@@ -252,7 +251,7 @@ def cmd_up(a: argparse.Namespace) -> int:
 
 
 def cmd_bench(a: argparse.Namespace) -> int:
-    from masc.bench import run_bench
+    from masc.lab.bench import run_bench
 
     figures = run_bench(a.name, a)
     if a.json:
@@ -266,9 +265,9 @@ def cmd_bench(a: argparse.Namespace) -> int:
 # Sub-commands whose argument parsing lives with their module: `masc NAME ...` -> module.main(argv)
 DELEGATED = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
-    "sim": ("masc.sim", "main", "run an in-silico study with simulated participants"),
-    "study": ("masc.studies", "main", "list study presets, print schedules"),
-    "workload": ("services.workload.cli", "main", "train and evaluate the workload estimator"),
+    "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
+    "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
+    "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
 }
 
 

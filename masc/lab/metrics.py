@@ -1,7 +1,7 @@
 """Per-trial measures of spec section 6, computed from a trial's log.
 
 Recorded human trials and simulated ones share this one code path: ``compute_metrics(path)``
-reads the MCAP log (``masc.mcaplog``), ``compute_metrics_from_messages`` takes the same
+reads the MCAP log (``masc.runtime.mcaplog``), ``compute_metrics_from_messages`` takes the same
 ``(key, message, log_time_ns)`` stream from anywhere (a live runner, a test).
 
 Definitions (docs/log_format.md and docs/analysis.md give the full text):
@@ -35,8 +35,7 @@ from typing import Any
 import numpy as np
 
 import schemas
-
-from . import mcaplog
+from masc.runtime import mcaplog
 
 #: Spec section 6: the obstacle-avoidance stage starts at a deviation of at least 1 m.
 AVOIDANCE_THRESHOLD_M = 1.0

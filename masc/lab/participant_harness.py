@@ -7,7 +7,7 @@ constant speed on a track. An optional ``autonomy(t, theta, rate, lateral_error)
 motor torque on the wheel (tau_c = tau_h + tau_ff, Eq. 3.1), e.g. a spring to another angle to
 create disagreement. Surveillance sets can be fed from a script of (time, SurveillanceSet).
 
-This is no substitute for the full trial (masc.trial.run_inprocess with the 14-DoF plant); it
+This is no substitute for the full trial (masc.lab.trial.run_inprocess with the 14-DoF plant); it
 exists so the steering, attention and eye sub-models can be checked with hand-built inputs.
 """
 
@@ -19,8 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from masc.config import load_params
-from masc.core import Inputs
+from masc.runtime.config import load_params
+from masc.runtime.core import Inputs
 from schemas import (
     HumanTorque,
     SurveillanceSet,
@@ -28,13 +28,12 @@ from schemas import (
     VehicleState,
     WheelState,
 )
-from services.arbiter.params import SteeringParams
-from services.vehicle.track import Track, load_track
+from services.participant.core import ParticipantCore
+from services.participant.params import Individual, ParticipantParams
 from services.wheel_gateway.params import WheelGatewayParams
 from services.wheel_gateway.sim_wheel import Hands, SimWheel
-
-from .core import ParticipantCore
-from .params import Individual, ParticipantParams
+from world.steering import SteeringParams
+from world.track import Track, load_track
 
 # Spec section 3 (VehicleModels.jl 3-DoF HMMWV): mass, yaw inertia, CoG to axles, linear cornering
 # stiffness (front, rear; N/rad, magnitude).

@@ -1,6 +1,10 @@
-"""The launcher: starts a Zenoh router and each service of a profile as its own OS process,
-watches them, restarts crashed ones per the profile's policy, publishes their states, and stops
-everything cleanly (SIGTERM, then SIGKILL after a grace period)."""
+"""The launcher: starts a Zenoh router and each process a profile places on this host as its own
+OS process, watches them, restarts crashed ones per the profile's policy, and stops everything
+cleanly (SIGTERM, then SIGKILL after a grace period).
+
+Which processes exist, and how each is started, comes from the process table it is given
+(``masc.runtime.processes``); the launcher itself names no service.
+"""
 
 from __future__ import annotations
 
@@ -9,53 +13,16 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
 
-import yaml
-from pydantic import BaseModel, ConfigDict, Field
-
-from masc.bus import BusArgs
+from masc.runtime.bus import BusArgs
+from masc.runtime.config import REPO_ROOT
+from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
-REPO = Path(__file__).resolve().parent.parent
-PROFILES_DIR = REPO / "deploy" / "profiles"
 STOP_GRACE_S = 3.0
-
-
-class ProcessSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: str
-    restart: Literal["never", "on-failure"] = "on-failure"
-    max_restarts: int = Field(default=3, ge=0)
-    args: list[str] = Field(default_factory=list)  # extra flags, e.g. --wheel-backend hardware
-    host: str = "local"  # which machine runs it (`masc up --host NAME` starts that host's share)
-    module: str | None = None  # a program other than a service core (python -m MODULE)
-    needs: str | None = None  # start only when this service is part of the trial
-
-
-class RouterSpec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    listen: list[str]
-
-
-class Profile(BaseModel):
-    model_config = ConfigDict(extra="forbid")
-    name: str
-    description: str = ""
-    router: RouterSpec | None = None
-    processes: list[ProcessSpec]
-
-
-def load_profile(name_or_path: str) -> Profile:
-    p = Path(name_or_path)
-    if not p.exists():
-        p = PROFILES_DIR / f"{name_or_path}.yaml"
-    if not p.exists():
-        known = sorted(x.stem for x in PROFILES_DIR.glob("*.yaml"))
-        raise FileNotFoundError(f"no profile {name_or_path!r}; known: {known}")
-    return Profile.model_validate(yaml.safe_load(p.read_text()))
 
 
 def with_port(endpoint: str, port: int | None) -> str:
@@ -67,9 +34,11 @@ def with_port(endpoint: str, port: int | None) -> str:
 
 @dataclass
 class Proc:
-    spec: ProcessSpec
+    name: str
     argv: list[str]
     log_path: Path
+    restart: str = "on-failure"
+    max_restarts: int = 3
     popen: subprocess.Popen | None = None
     state: str = "starting"
     restarts: int = 0
@@ -80,7 +49,7 @@ class Proc:
     def info(self) -> ProcessInfo:
         pid = self.popen.pid if self.popen is not None else None
         return ProcessInfo(
-            name=self.spec.name,
+            name=self.name,
             pid=pid,
             state=self.state,  # type: ignore[arg-type]
             restarts=self.restarts,
@@ -89,77 +58,84 @@ class Proc:
 
 
 class Launcher:
+    """Starts this host's share of a profile for a trial of `cfg`.
+
+    `table` is the process table; `host` the profile host this launcher stands for (None: the
+    whole profile on this machine); `process_args` extra flags per process name (tests: ports).
+    """
+
     def __init__(
         self,
         profile: Profile,
+        table: Sequence[ProcessEntry],
         cfg: TrialConfig,
         workdir: Path,
         run_mode: str = "realtime",
         port: int | None = None,
-        services: list[str] | None = None,
         process_args: dict[str, list[str]] | None = None,
+        host: str | None = None,
     ) -> None:
         self.profile = profile
+        self.table = list(table)
         self.cfg = cfg
         self.workdir = Path(workdir)
         self.run_mode = run_mode
         self.port = port
+        self.host = host
         listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
         self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints))
-        wanted = services
+        self.entries = profile.select(self.table, cfg, host)
         self.procs: list[Proc] = []
         self.router: Proc | None = None
         self.logs = self.workdir / "logs"
         self.cfg_path = self.workdir / "trial_config.json"
-        self._wanted = wanted
-        self.host: str | None = None  # start only this host's processes (None: all)
-        self.process_args = process_args or {}  # extra flags per process (tests: free ports)
+        self.process_args = process_args or {}
 
-    # -- process table -------------------------------------------------------------------------
-    def _service_argv(self, spec: ProcessSpec) -> list[str]:
-        if spec.module is not None:
-            return [
-                sys.executable,
-                "-m",
-                spec.module,
-                "--trial-config",
-                str(self.cfg_path),
-                *self.bus_args.argv(),
-                *spec.args,
-                *self.process_args.get(spec.name, []),
-            ]
+    @property
+    def core_names(self) -> list[str]:
+        """Bus identities of the cores this launcher starts (what a trial runner waits for:
+        their liveliness tokens, and in lockstep their acknowledgements)."""
+        return [e.bus_name for e in self.entries if e.kind == "core"]
+
+    def argv(self, e: ProcessEntry) -> list[str]:
+        extra = [*self.profile.override(e.name).args, *self.process_args.get(e.name, [])]
+        common = ["--trial-config", str(self.cfg_path), *self.bus_args.argv()]
+        if e.kind == "program":
+            return [sys.executable, "-m", e.module, *common, *extra]
         return [
             sys.executable,
             "-m",
-            "masc.service",
-            spec.name,
-            "--trial-config",
-            str(self.cfg_path),
+            "masc.runtime.service",
+            e.module,
             "--run",
             self.run_mode,
-            *self.bus_args.argv(),
-            *spec.args,
-            *self.process_args.get(spec.name, []),
+            *common,
+            *extra,
         ]
 
     def start(self) -> None:
         self.logs.mkdir(parents=True, exist_ok=True)
         self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
-        if self.profile.router is not None:
-            argv = [sys.executable, "-m", "masc.router"]
-            for e in self.router_endpoints:
-                argv += ["--listen", e]
-            self.router = Proc(ProcessSpec(name="router"), argv, self.logs / "router.log")
+        router = self.profile.router
+        if router is not None and (self.host is None or router.host == self.host):
+            argv = [sys.executable, "-m", "masc.runtime.router"]
+            for ep in self.router_endpoints:
+                argv += ["--listen", ep]
+            self.router = Proc("router", argv, self.logs / "router.log")
             self._spawn(self.router)
-        names = self._wanted
-        for spec in self.profile.processes:
-            wanted = spec.needs if spec.module is not None else spec.name
-            if names is not None and wanted is not None and wanted not in names:
-                continue
-            if self.host is not None and spec.host != self.host:
-                continue
-            self.procs.append(Proc(spec, self._service_argv(spec), self.logs / f"{spec.name}.log"))
+        policy = self.profile.restart
+        for e in self.entries:
+            o = self.profile.override(e.name)
+            self.procs.append(
+                Proc(
+                    e.name,
+                    self.argv(e),
+                    self.logs / f"{e.name}.log",
+                    restart=o.restart or policy.policy,
+                    max_restarts=policy.max_restarts if o.max_restarts is None else o.max_restarts,
+                )
+            )
         for p in self.procs:
             self._spawn(p)
 
@@ -172,7 +148,7 @@ class Launcher:
             stdout=fh,
             stderr=subprocess.STDOUT,
             env=env,
-            cwd=str(REPO),
+            cwd=str(REPO_ROOT),
             start_new_session=True,
         )
         fh.close()
@@ -193,8 +169,8 @@ class Launcher:
                 p.history.append((now, p.state))
                 if (
                     p.state == "crashed"
-                    and p.spec.restart == "on-failure"
-                    and p.restarts < p.spec.max_restarts
+                    and p.restart == "on-failure"
+                    and p.restarts < p.max_restarts
                 ):
                     p.state = "restarting"
                     p.next_restart = now + min(4.0, 0.5 * 2**p.restarts)
@@ -208,7 +184,7 @@ class Launcher:
 
     def proc(self, name: str) -> Proc:
         for p in ([self.router] if self.router else []) + self.procs:
-            if p.spec.name == name:
+            if p.name == name:
                 return p
         raise KeyError(name)
 
@@ -240,7 +216,7 @@ class Launcher:
         codes = {}
         for p in order:
             p.state = "stopped"
-            codes[p.spec.name] = p.popen.returncode if p.popen is not None else None
+            codes[p.name] = p.popen.returncode if p.popen is not None else None
         return codes
 
     def __enter__(self) -> Launcher:
@@ -249,3 +225,6 @@ class Launcher:
 
     def __exit__(self, *exc) -> None:
         self.stop()
+
+
+__all__ = ["Launcher", "Proc", "Profile", "load_profile", "with_port"]

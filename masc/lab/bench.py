@@ -23,7 +23,7 @@ import numpy as np
 
 def _router(port: int) -> subprocess.Popen:
     p = subprocess.Popen(
-        [sys.executable, "-m", "masc.router", "--listen", f"tcp/127.0.0.1:{port}"],
+        [sys.executable, "-m", "masc.runtime.router", "--listen", f"tcp/127.0.0.1:{port}"],
         stdout=subprocess.PIPE,
         stderr=subprocess.STDOUT,
     )
@@ -33,7 +33,7 @@ def _router(port: int) -> subprocess.Popen:
 
 
 def bench_trial(track: str = "1", seconds: float = 60.0) -> dict:
-    from masc.trial import run_inprocess
+    from masc.lab.trial import run_inprocess
     from schemas import TrialConfig
 
     cfg = TrialConfig(
@@ -55,7 +55,7 @@ def bench_trial(track: str = "1", seconds: float = 60.0) -> dict:
 
 
 def bench_bus(n: int = 1000, rate_hz: float = 100.0) -> dict:
-    from masc.bus import BusArgs, free_port, open_session
+    from masc.runtime.bus import BusArgs, free_port, open_session
 
     port = free_port()
     router = _router(port)
@@ -94,8 +94,8 @@ def bench_bus(n: int = 1000, rate_hz: float = 100.0) -> dict:
 def bench_arbiter(seconds: float = 10.0) -> dict:
     """The arbiter core in its real-time shell at 100 Hz on a real router, fed by a wheel and a
     plan publisher; figures: loop period jitter |period - 10 ms| p50/p99 and wake-up lag."""
-    from masc.bus import Bus, BusArgs, free_port, open_session
-    from masc.shell import StopFlag, run_realtime
+    from masc.runtime.bus import Bus, BusArgs, free_port, open_session
+    from masc.runtime.shell import StopFlag, run_realtime
     from schemas import AutonomyPlan, TrialConfig, WheelState, unstamped
     from services.arbiter.core import ArbiterCore
 
@@ -177,7 +177,7 @@ def run_bench(name: str, a) -> dict:
 
         return bench_nmpc(backend=a.backend, solves=a.solves)
     if name == "workload":
-        from services.workload.cli import bench
+        from masc.lab.workload_cli import bench
 
         return bench(json=False)
     if name == "all":

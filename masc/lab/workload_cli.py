@@ -17,25 +17,19 @@ from pathlib import Path
 
 import numpy as np
 
-from masc.config import CONFIG_DIR
-from masc.core import Inputs
+from masc.lab.workload_sim import evaluate_simulated, simulate_sessions
+from masc.runtime.core import Inputs
 from schemas import TrialConfig
 from schemas.workload import GazeSample
-
-from .core import GAZE, WorkloadCore
-from .layout import load_layout
-from .models import ModelBundle
-from .params import feature_hash, load_workload_params
-from .train import evaluate, evaluate_simulated, load_manifest, simulate_sessions, train
-
-REPO_ROOT = CONFIG_DIR.parent
+from services.workload.core import GAZE, WorkloadCore
+from services.workload.models import ModelBundle, default_model_path
+from services.workload.params import feature_hash, load_workload_params
+from services.workload.train import evaluate, load_manifest, train
+from world.screen import load_layout
 
 
 def _model_path(arg: str | None) -> Path:
-    if arg:
-        return Path(arg)
-    p = Path(load_workload_params().training.model_file)
-    return p if p.is_absolute() else REPO_ROOT / p
+    return Path(arg) if arg else default_model_path()
 
 
 def _table(scores: dict) -> str:
@@ -151,25 +145,3 @@ def bench(json: bool = False, updates: int = 600, participants: int = 4, seed: i
 
 if __name__ == "__main__":
     sys.exit(main())
-
-
-def default_bundle(participants: int = 6, seed: int = 1) -> ModelBundle:
-    """The model the live estimator loads: training.model_file. If that file does not exist yet,
-    it is trained once from simulated participants (seeded, a few seconds) and saved there, so a
-    fresh machine runs the closed loop without fetching anything."""
-    params = load_workload_params()
-    layout = load_layout()
-    path = _model_path(None)
-    h = feature_hash(params.features, layout.model_dump())
-    if path.exists():
-        try:
-            return ModelBundle.load(path, expected_hash=h)
-        except Exception as exc:  # stale feature config or an older version: retrain
-            print(f"workload model {path} not usable ({exc}); retraining", file=sys.stderr)
-    print(
-        f"training the workload model from {participants} simulated participants -> {path}",
-        file=sys.stderr,
-    )
-    bundle = train(simulate_sessions(participants, seed, params, layout), params, layout)
-    bundle.save(path)
-    return bundle

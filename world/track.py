@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import Protocol
 
 import numpy as np
 
@@ -200,3 +201,33 @@ def load_track(spec: str, obstacles: bool = True, obstacle_count: int = 4) -> Tr
     if obstacles:
         tr = tr.with_obstacles(default_obstacles(tr, obstacle_count))
     return tr
+
+
+class LaneChange(Protocol):
+    """The shape of an evasive lane change (a driver's tuning provides it)."""
+
+    avoid_ramp_in_m: float
+    avoid_hold_after_m: float
+    avoid_ramp_out_m: float
+    avoid_offset_m: float
+
+
+def lane_change_offset(s: float, obstacles_s: list[float], p: LaneChange) -> float:
+    """Intended lateral offset (left +) at station s around the obstacles seen so far: a smooth
+    (raised-cosine) lane change that reaches the clearance before each obstacle."""
+    off = 0.0
+    for so in obstacles_s:
+        a = so - p.avoid_ramp_in_m
+        b = so + p.avoid_hold_after_m
+        c = b + p.avoid_ramp_out_m
+        if s < a or s > c:
+            continue
+        if s < so:
+            f = 0.5 - 0.5 * math.cos(math.pi * min(1.0, (s - a) / (p.avoid_ramp_in_m * 0.8)))
+        elif s <= b:
+            f = 1.0
+        else:
+            f = 0.5 + 0.5 * math.cos(math.pi * (s - b) / p.avoid_ramp_out_m)
+        if abs(f * p.avoid_offset_m) > abs(off):
+            off = f * p.avoid_offset_m
+    return off

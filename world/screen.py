@@ -12,7 +12,7 @@ from typing import Annotated, Literal
 import numpy as np
 from pydantic import Field
 
-from masc.config import Params, load_params
+from masc.runtime.config import Params, load_params
 
 #: AOI codes used in feature arrays; order fixed (it is part of the feature-config hash).
 AOI_NAMES: tuple[str, ...] = ("driving", "surveillance", "elsewhere", "unknown")

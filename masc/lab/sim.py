@@ -5,7 +5,7 @@
 Each simulated participant k (0-based; label sub-<k+1>, its participant seed derived from S and k)
 goes through the study's training phases (unless --no-training; a surveillance-only phase runs
 the task alone: the participant, the wheel's paddles and the surveillance screen, no vehicle)
-and then its Latin-square order, every trial in-process (masc.trial.run_inprocess:
+and then its Latin-square order, every trial in-process (masc.lab.trial.run_inprocess:
 deterministic, no bus). A trial in which an obstacle is hit is stopped at the hit and restarted
 with a new trial seed, as the protocol says, at most ``restart.max_restarts`` times; the last
 attempt is kept. The same participant (its individual parameters and what it learnt) carries
@@ -41,10 +41,10 @@ from typing import Any
 
 import numpy as np
 
-from masc.config import settings
-from masc.core import Core, Inputs, Output
-from masc.metrics import METRIC_KEYS
-from masc.studies import Study, StudyError, load_study, participant_label
+from masc.lab.metrics import METRIC_KEYS
+from masc.lab.studies import Study, StudyError, load_study, participant_label
+from masc.runtime.config import settings
+from masc.runtime.core import Core, Inputs, Output
 from schemas import TrialConfig, VehicleEvent
 
 SURVEY_KEYS = (
@@ -118,8 +118,8 @@ def _run_one(
     `surveillance_only`: the task alone, as in its training phase (no vehicle, no autonomy): the
     participant at the station with the wheel's paddles and the surveillance screen, the schedule
     running over ``cfg.max_time_s``."""
-    from masc.registry import build_core, build_cores
-    from masc.trial import run_inprocess
+    from masc.lab.processes import build_core, build_cores
+    from masc.lab.trial import run_inprocess
     from services.participant.core import ParticipantCore
     from services.surveillance.core import SurveillanceCore
 
@@ -382,7 +382,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument("--workload", default=None, help="override the study's workload (known:W)")
     ap.add_argument("--quiet", action="store_true", help="no progress bar")
-    from masc.cli import add_settings_arg, apply_cli_settings
+    from masc.lab.cli import add_settings_arg, apply_cli_settings
 
     add_settings_arg(ap)
     a = ap.parse_args(argv)

@@ -12,7 +12,7 @@ and fits the servo model of the NMPC (``nmpc_model.servo_dynamics``): a second-o
 by least squares on the simulated response. The excitation is NMPC-like: ramps between random
 levels at rates up to the 5 deg/s bound, with holds.
 
-    .venv/bin/python -m services.autonomy.servo_id            # prints the fit (config/nmpc.yaml)
+    .venv/bin/python -m masc.lab.servo_id            # prints the fit (config/nmpc.yaml)
 """
 
 from __future__ import annotations
@@ -24,8 +24,8 @@ import math
 import numpy as np
 from scipy.optimize import least_squares
 
-from masc.core import Core, Inputs, Output
-from masc.inprocess import InProcessRunner
+from masc.runtime.core import Core, Inputs, Output
+from masc.runtime.inprocess import InProcessRunner
 from schemas import AutonomyPlan, TrialConfig, VehicleState, unstamped
 
 DT_S = 0.01

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from masc.bus import BusArgs, open_session
-from masc.shell import StopFlag
+from masc.runtime.bus import BusArgs, open_session
+from masc.runtime.shell import StopFlag
 
 
 def main(argv: list[str] | None = None) -> int:

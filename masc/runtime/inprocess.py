@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
-from masc.core import Core, Inputs
-from masc.shell import BASE_DT_S, stride_of
-from masc.stamp import stamp
+from masc.runtime.core import Core, Inputs
+from masc.runtime.shell import BASE_DT_S, stride_of
+from masc.runtime.stamp import stamp
 from schemas import Message
 
 Sink = Callable[[str, Message, int], None]

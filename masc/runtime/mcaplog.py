@@ -1,7 +1,7 @@
 """The one trial log format of MASC: an MCAP file per trial (see docs/log_format.md).
 
 Written by the in-process runner and by the bus recorder alike, so that every trial, simulated or
-human, is read back and scored by the same code (``masc.metrics``).
+human, is read back and scored by the same code (``masc.lab.metrics``).
 
 Layout: one channel per key expression of ``schemas.TOPICS`` (the relative key, without the bus
 namespace), message encoding ``json`` (the codec's payload, byte for byte), schema encoding
@@ -101,7 +101,7 @@ def trial_metadata(
 ) -> dict[str, str]:
     """The ``trial`` metadata record of docs/log_format.md built from a trial's configuration.
 
-    ``obstacles_s`` and ``track_length_m`` are what ``masc.metrics`` needs to find the
+    ``obstacles_s`` and ``track_length_m`` are what ``masc.lab.metrics`` needs to find the
     obstacle-avoidance stage; they are JSON strings because MCAP metadata is str -> str.
     """
     md = {

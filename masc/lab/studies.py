@@ -32,7 +32,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from schemas import TrialConfig
 from schemas.trial import task_urgency
 
-STUDIES_DIR = Path(__file__).resolve().parent.parent / "studies"
+STUDIES_DIR = Path(__file__).resolve().parents[2] / "studies"
 
 _ID = re.compile(r"^[A-Za-z0-9_.]{1,32}$")
 _TRACK = re.compile(r"^([1-6]|gen:\d{1,9})$")

@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 
 import zenoh
 
-from masc.stamp import stamp
+from masc.runtime.stamp import stamp
 from schemas import TOPICS, Message, Rejected, SeqCheck, decode, encode
 
 DEFAULT_NAMESPACE = "masc"

@@ -18,9 +18,9 @@ import threading
 import time
 from dataclasses import dataclass
 
-from masc.bus import Bus, Received
-from masc.core import Core, Inputs
-from masc.ratekeeper import RateKeeper
+from masc.runtime.bus import Bus, Received
+from masc.runtime.core import Core, Inputs
+from masc.runtime.ratekeeper import RateKeeper
 from schemas import TOPICS, ClockTick, ServiceStatus, StepAck, unstamped
 from schemas.system import InputStatus
 

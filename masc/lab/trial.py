@@ -15,13 +15,13 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from masc.bus import Bus, free_port, open_session
-from masc.inprocess import InProcessRunner
-from masc.launcher import Launcher, load_profile
-from masc.mcaplog import TrialLogWriter, trial_metadata
-from masc.metrics import compute_metrics
-from masc.registry import build_cores, services_for
-from masc.shell import BASE_DT_S
+from masc.lab.metrics import compute_metrics
+from masc.lab.processes import PROCESSES, build_cores
+from masc.runtime.bus import Bus, free_port, open_session
+from masc.runtime.inprocess import InProcessRunner
+from masc.runtime.launcher import Launcher, load_profile
+from masc.runtime.mcaplog import TrialLogWriter, trial_metadata
+from masc.runtime.shell import BASE_DT_S
 from schemas import (
     TOPICS,
     ClockTick,
@@ -33,7 +33,7 @@ from schemas import (
     VehicleEvent,
     unstamped,
 )
-from services.vehicle.track import load_track
+from world.track import load_track
 
 LOGGED = tuple(k for k, s in TOPICS.items() if s.logged)
 END_EVENTS = ("finished", "rollover")
@@ -117,8 +117,8 @@ def run_lockstep(
 ) -> TrialResult:
     out.mkdir(parents=True, exist_ok=True)
     port = port or free_port()
-    names = services_for(cfg)
-    launcher = Launcher(load_profile(profile), cfg, out, "lockstep", port, names)
+    launcher = Launcher(load_profile(profile), PROCESSES, cfg, out, "lockstep", port)
+    names = launcher.core_names
     launcher.start()
     try:
         with open_session(launcher.bus_args) as session:
@@ -215,9 +215,9 @@ def run_realtime(
     """Real-time trial. `on_tick(launcher, t_sim)` lets tests inject faults (kill a service)."""
     out.mkdir(parents=True, exist_ok=True)
     port = port or free_port()
-    names = services_for(cfg)
     cfg = cfg.model_copy(update={"mode": "realtime", "t0_mono_ns": 0})
-    launcher = Launcher(load_profile(profile), cfg, out, "realtime", port, names, process_args)
+    launcher = Launcher(load_profile(profile), PROCESSES, cfg, out, "realtime", port, process_args)
+    names = launcher.core_names
     launcher.start()
     stopped = "max_time"
     t = 0.0

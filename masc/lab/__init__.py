@@ -1,0 +1,1 @@
+"""The application layer: process table, trials, sessions, studies, metrics, commands."""
