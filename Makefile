@@ -10,16 +10,45 @@ STAMP := $(VENV)/.installed
 TYPED := schemas masc/core.py masc/inprocess.py services/arbiter services/autonomy/planner.py \
          services/autonomy/speed_limit.py services/wheel_gateway/envelope.py
 
-.PHONY: setup demo test lint format typecheck pytest browser-deps clean bench
+# Pins read from requirements.lock, the one source of versions.
+CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)
+ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
+
+.PHONY: setup repair demo test lint format typecheck pytest browser-deps clean bench
 
 setup: $(STAMP)
 
+# casadi is installed a second time, alone and last. comma-deps-acados ships its own copy of
+# CasADi 3.6's files (casadi/__init__.py, casadi.py, _casadi.so, libcasadi.so*, tools/) at the same
+# paths in site-packages/casadi/ as the casadi package, and uv writes wheels in parallel: which
+# copy ends up on disk changes from install to install, and with acados' copy CasADi's IPOPT
+# plugin fails to load (undefined symbol, "Plugin 'ipopt' is not found"). A forced reinstall of
+# casadi alone (--no-deps: nothing else moves) overwrites whatever won with casadi's own files,
+# whatever the order before; acados works with CasADi 3.8's files (the self-check solves with
+# both). Pinning the order of the first install instead would depend on uv's scheduling.
+# The self-check (masc/install_check.py) then compares every file with casadi's RECORD and solves
+# a tiny IPOPT and acados problem; the stamp is written only when it passes.
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check uv==0.13.15
 	$(UV) pip install --python $(PY) -q -r requirements.lock
 	$(UV) pip install --python $(PY) -q --no-deps -e .
+	$(reinstall-casadi-last)
+	$(PY) -m masc.install_check
 	touch $@
+
+define reinstall-casadi-last
+	@test -n "$(CASADI_PIN)" || { echo "requirements.lock pins no casadi==VERSION" >&2; exit 1; }
+	$(UV) pip install --python $(PY) -q --reinstall --no-deps $(CASADI_PIN)
+endef
+
+# Repair an existing .venv in place (the fix the self-check and `masc doctor` name): acados'
+# files first, casadi's last, then the self-check.
+repair:
+	@test -x $(UV) || { echo "no $(VENV) yet: run make setup" >&2; exit 1; }
+	$(if $(ACADOS_PIN),$(UV) pip install --python $(PY) -q --reinstall --no-deps $(ACADOS_PIN))
+	$(reinstall-casadi-last)
+	$(PY) -m masc.install_check
 
 # Debian's Chromium for the browser tests (Playwright drives it; no browser download).
 browser-deps:
