@@ -133,6 +133,18 @@ def acados_broken_message(detail: str) -> str:
     return f"the acados backend ({_pin(ACADOS)}) cannot start: {detail}. Fix: {acados_fix()}"
 
 
+def acados_missing_message() -> str:
+    fix = acados_missing_fix()
+    return f"the acados backend cannot start: {ACADOS} is not installed. Fix: {fix}"
+
+
+def acados_load_message(exc: BaseException) -> str:
+    """The message for an acados that does not import or whose libraries do not load."""
+    if isinstance(exc, ModuleNotFoundError) and (exc.name or "").split(".")[0] == "acados":
+        return acados_missing_message()
+    return acados_broken_message(f"load: {short(exc)}")
+
+
 def record_broken_message(report: RecordReport) -> str:
     bad = report.mismatched + report.missing
     shown = ", ".join(bad[:4]) + (f" and {len(bad) - 4} more" if len(bad) > 4 else "")
@@ -304,7 +316,7 @@ def probe_acados(workdir: str | None = None) -> ProbeResult:
             warnings.simplefilter("ignore")
             from acados.acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
     except Exception as exc:
-        return ProbeResult("acados", False, acados_broken_message(f"load: {short(exc)}"))
+        return ProbeResult("acados", False, acados_load_message(exc))
     info = {"casadi_version": ca.__version__, "acados_version": installed_version(ACADOS)}
     root = Path(workdir or tempfile.gettempdir())
     build = Path(tempfile.mkdtemp(prefix="masc_selfcheck_acados_", dir=root))

@@ -215,7 +215,11 @@ class IpoptBackend:
                 "ipopt.warm_start_mult_bound_push": 1e-6,
             }
         )
-        self.cold = ca.nlpsol("nmpc_cold", "ipopt", nlp, base)
+        try:
+            self.cold = ca.nlpsol("nmpc_cold", "ipopt", nlp, base)
+        except RuntimeError as exc:
+            raise_if_plugin_missing(exc)
+            raise
         self.warm = (
             ca.nlpsol("nmpc_warm", "ipopt", nlp, warm) if ip.warm_start_multipliers else None
         )
@@ -306,10 +310,26 @@ class IpoptBackend:
         )
 
 
+def raise_if_plugin_missing(exc: RuntimeError) -> None:
+    """CasADi's "Plugin 'ipopt' is not found" (the plugin library did not load) as the
+    self-check's message: which package is broken and the fix (masc/install_check.py)."""
+    text = str(exc)
+    if "Plugin 'ipopt'" in text or "libcasadi_nlpsol_ipopt" in text:
+        from masc.install_check import ipopt_broken_message, short
+
+        raise RuntimeError(ipopt_broken_message(short(exc))) from exc
+
+
 def make_backend(p: NmpcParams):
     if p.backend == "acados":
-        from services.autonomy.nmpc_acados import AcadosBackend
+        try:
+            from services.autonomy.nmpc_acados import AcadosBackend, _acados_env
 
+            _acados_env()  # the package and its libraries load (the same message as the doctor)
+        except (ImportError, OSError) as exc:
+            from masc.install_check import acados_load_message
+
+            raise RuntimeError(acados_load_message(exc)) from exc
         return AcadosBackend(p)
     return IpoptBackend(p)
 
