@@ -109,6 +109,10 @@ can:
   #   byte 3 checksum = 0xff - ((id_lo + id_hi + b0 + b1 + b2) & 0xff), DLC 4.
   interface: socketcan
   channel: can0
+  # Bus bitrate, set on the interface (`ip link set can0 up type can bitrate 500000`, as in
+  # docs/wheel_gateway.md); python-can does not set it for socketcan. `masc doctor` compares the
+  # interface's bitrate with this value.
+  bitrate_bps: 500000
   arbitration_id: 0x2a0
   extended_id: false
   torque_lsb_nm: 0.001   # 1 mNm per LSB: +-32.767 Nm range

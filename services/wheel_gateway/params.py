@@ -86,6 +86,7 @@ class CanSensorParams(Params):
 
     interface: str
     channel: str
+    bitrate_bps: int = Field(gt=0)
     arbitration_id: int = Field(ge=0, le=0x1FFFFFFF)
     extended_id: bool
     torque_lsb_nm: float = Field(gt=0.0)
