@@ -266,6 +266,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
 # Sub-commands whose argument parsing lives with their module: `masc NAME ...` -> module.main(argv)
 DELEGATED = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
+    "doctor": ("masc.doctor", "main", "check this machine before a session"),
     "sim": ("masc.sim", "main", "run an in-silico study with simulated participants"),
     "study": ("masc.studies", "main", "list study presets, print schedules"),
     "workload": ("services.workload.cli", "main", "train and evaluate the workload estimator"),
