@@ -481,7 +481,7 @@ def check_can(
     link: Callable[[str], dict | None] = can_link,
     open_bus: Callable[[Any], Any] | None = None,
     timeout_s: float = 1.0,
-    frames_wanted: int = 20,
+    frames_wanted: int = 100,
     clock: Callable[[], float] = time.monotonic,
 ) -> Check:
     """params: CanSensorParams (config/wheel_gateway.yaml `can`). Listens for the torque
@@ -503,16 +503,19 @@ def check_can(
         sensor = CanTorqueSensor(params, bus=open_bus(params) if open_bus else None)
     except Exception as exc:
         return Check("can", FAIL, f"cannot open {params.interface}:{ch}: {ic.short(exc)}", up_fix)
-    times: list[float] = []
+    first: tuple[float, int] | None = None  # (time, accepted count) at the first and last poll
+    last: tuple[float, int] | None = None  # that brought frames
     try:
         t0 = clock()
-        while clock() - t0 < timeout_s and len(times) < frames_wanted:
+        while clock() - t0 < timeout_s and sensor.stats["accepted"] < frames_wanted:
             before = sensor.stats["accepted"]
-            sensor.poll(clock())
-            if sensor.stats["accepted"] > before:
-                times.append(clock())
-            else:
-                time.sleep(0.002)
+            now = clock()
+            sensor.poll(now)
+            n = sensor.stats["accepted"]
+            if n > before:
+                first = first or (now, n)
+                last = (now, n)
+            time.sleep(0.002)
     finally:
         sensor.close()
         if open_bus is not None:
@@ -521,7 +524,7 @@ def check_can(
     rejected = {k: v for k, v in sensor.stats.items() if k != "accepted" and v}
     rej = f"; rejected {rejected}" if rejected else ""
     frame = f"torque frames (id 0x{params.arbitration_id:X})"
-    if not times:
+    if first is None or last is None:
         why = "; ".join([*notes, f"none accepted within {timeout_s:g} s{rej}"])
         return Check(
             "can",
@@ -530,7 +533,7 @@ def check_can(
             f"check the sensor node's power, the 120 ohm terminations and the bitrate ({rate})",
         )
     n = sensor.stats["accepted"]
-    hz = (len(times) - 1) / (times[-1] - times[0]) if len(times) > 1 and times[-1] > times[0] else 0
+    hz = (last[1] - first[1]) / (last[0] - first[0]) if last[0] > first[0] else 0.0
     detail = f"{ch}: {n} {frame} accepted" + (f", ~{hz:.0f} Hz" if hz else "") + rej
     if notes or (hz and hz < params.expected_rate_hz / 2):
         slow = [] if not hz or hz >= params.expected_rate_hz / 2 else [f"rate {hz:.0f} Hz"]
