@@ -39,6 +39,7 @@ import time
 from collections.abc import Iterable, Sequence
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Any
 
 REPO = Path(__file__).resolve().parent.parent
 LOCK_FILE = REPO / "requirements.lock"
@@ -191,10 +192,13 @@ def file_hash(path: Path, algo: str = "sha256") -> str:
 
 
 def _find_dist(name: str, path: Sequence[str] | None) -> md.Distribution | None:
-    kw = {"name": name} if path is None else {"name": name, "path": list(path)}
-    for d in md.distributions(**kw):
+    for d in md.distributions(name=name, path=_search(path)):
         return d
     return None
+
+
+def _search(path: Sequence[str] | None) -> list[str]:
+    return list(sys.path if path is None else path)
 
 
 def verify_record(name: str = CASADI, path: Sequence[str] | None = None) -> RecordReport:
@@ -231,8 +235,7 @@ def shared_files(dist: md.Distribution, path: Sequence[str] | None = None) -> di
     mine = {str(f) for f in dist.files or [] if f.hash is not None}
     here = str(dist.locate_file(""))
     out: dict[str, list[str]] = {}
-    kw = {} if path is None else {"path": list(path)}
-    for other in md.distributions(**kw):
+    for other in md.distributions(path=_search(path)):
         oname = other.metadata["Name"] or "?"
         if _norm(oname) == _norm(dist.metadata["Name"] or "") or not other.files:
             continue
@@ -255,16 +258,21 @@ class ProbeResult:
     info: dict = field(default_factory=dict)
 
 
+def _casadi_version(ca: Any) -> str:
+    return str(ca.CasadiMeta.version())
+
+
 def probe_ipopt() -> ProbeResult:
     """min (1-x)^2 + 100 (y-x^2)^2 subject to x^2 + y^2 <= 2 (solution (1, 1), on the bound)."""
     try:
         import casadi as ca
     except Exception as exc:  # a half-written casadi folder fails at import
         return ProbeResult("ipopt", False, ipopt_broken_message(f"import casadi: {short(exc)}"))
-    info = {"casadi_version": ca.__version__, "casadi_file": ca.__file__}
+    version = _casadi_version(ca)
+    info: dict[str, Any] = {"casadi_version": version, "casadi_file": ca.__file__}
     x = ca.SX.sym("x", 2)
     nlp = {"x": x, "f": (1 - x[0]) ** 2 + 100 * (x[1] - x[0] ** 2) ** 2, "g": x[0] ** 2 + x[1] ** 2}
-    opts = {
+    opts: dict[str, Any] = {
         "print_time": False,
         "ipopt.print_level": 0,
         "ipopt.sb": "yes",
@@ -275,8 +283,8 @@ def probe_ipopt() -> ProbeResult:
     except RuntimeError as exc:
         detail = short(exc)
         package = installed_version(CASADI)
-        if package and package != ca.__version__:
-            detail += f"; `import casadi` gives {ca.__version__}, package {CASADI} is {package}"
+        if package and package != version:
+            detail += f"; `import casadi` gives {version}, package {CASADI} is {package}"
         return ProbeResult("ipopt", False, ipopt_broken_message(detail), info=info)
     t0 = time.perf_counter()
     sol = solver(x0=[-1.2, 1.0], lbg=-1e20, ubg=2.0)
@@ -287,7 +295,7 @@ def probe_ipopt() -> ProbeResult:
     info.update({"status": status, "iterations": int(st.get("iter_count", -1)), "x": xs})
     ok = status == "Solve_Succeeded" and all(abs(v - 1.0) < 1e-3 for v in xs)
     detail = (
-        f"IPOPT (CasADi {ca.__version__}, MUMPS) {status} in {info['iterations']} iterations, "
+        f"IPOPT (CasADi {version}, MUMPS) {status} in {info['iterations']} iterations, "
         f"{dt:.1f} ms, x = ({xs[0]:.6f}, {xs[1]:.6f})"
     )
     if not ok:
@@ -317,7 +325,8 @@ def probe_acados(workdir: str | None = None) -> ProbeResult:
             from acados.acados_template import AcadosModel, AcadosOcp, AcadosOcpSolver
     except Exception as exc:
         return ProbeResult("acados", False, acados_load_message(exc))
-    info = {"casadi_version": ca.__version__, "acados_version": installed_version(ACADOS)}
+    version = _casadi_version(ca)
+    info: dict[str, Any] = {"casadi_version": version, "acados_version": installed_version(ACADOS)}
     root = Path(workdir or tempfile.gettempdir())
     build = Path(tempfile.mkdtemp(prefix="masc_selfcheck_acados_", dir=root))
     cwd = os.getcwd()
@@ -369,7 +378,7 @@ def probe_acados(workdir: str | None = None) -> ProbeResult:
     info.update({"status": status, "iterations": iters, "x_N": xN, "u_0": u0})
     ok = status == 0 and u0 < 0.0 and abs(xN[0]) < 0.5
     detail = (
-        f"acados ({ACADOS} {info['acados_version']}, CasADi {ca.__version__}) SQP status {status} "
+        f"acados ({ACADOS} {info['acados_version']}, CasADi {version}) SQP status {status} "
         f"in {iters} iterations (generated and compiled in {build_s:.1f} s)"
     )
     if not ok:
