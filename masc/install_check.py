@@ -114,19 +114,24 @@ def overwritten_note(owners: Iterable[str] = ()) -> str:
     )
 
 
-def casadi_owners() -> list[str]:
-    """Other installed packages that ship files of CasADi's RECORD (cheap: RECORDs only)."""
-    dist = _find_dist(CASADI, None)
-    if dist is None:
-        return []
-    return sorted({o for owners in shared_files(dist).values() for o in owners})
-
-
 def ipopt_broken_message(detail: str, owners: Iterable[str] | None = None) -> str:
-    found = casadi_owners() if owners is None else owners
+    """`owners`: the packages whose copies replaced casadi's files, when the caller knows them;
+    None: found out from casadi's RECORD (hashes its files: about a second)."""
+    if owners is not None:
+        why = overwritten_note(owners)
+    else:
+        rep = verify_record(CASADI)
+        if rep.ok:
+            why = (
+                f"package {CASADI}'s files match its RECORD, so a library the plugin needs is "
+                "missing (ldd site-packages/casadi/libcasadi_nlpsol_ipopt.so)"
+            )
+        else:
+            bad = rep.mismatched + rep.missing
+            why = overwritten_note({o for f in bad for o in rep.owners.get(f, [])})
     return (
         f"the IPOPT backend cannot start: CasADi cannot load its IPOPT plugin ({detail}); "
-        f"{overwritten_note(found)}. Fix: {casadi_fix()}"
+        f"{why}. Fix: {casadi_fix()}"
     )
 
 

@@ -65,6 +65,14 @@ def test_record_check_detects_a_tampered_file(tmp_path):
     assert rep.missing == ["casadi/casadi.py"]
 
 
+def test_ipopt_message_blames_acados_only_when_the_files_differ():
+    """In this (repaired) environment the files match: the message says so instead."""
+    msg = ic.ipopt_broken_message("Plugin 'ipopt' is not found.")
+    assert "files match its RECORD" in msg and "overwritten" not in msg
+    assert msg.endswith(f"Fix: {ic.casadi_fix()}")
+    assert "overwritten by comma-deps-acados" in ic.ipopt_broken_message("x", ["comma-deps-acados"])
+
+
 def test_real_install_passes_the_self_check():
     r = _run([sys.executable, "-m", "masc.install_check"])
     assert r.returncode == 0, r.stdout + r.stderr
