@@ -8,10 +8,9 @@ STAMP := $(VENV)/.installed
 # The live workload estimator's model, trained from simulated participants at set-up.
 MODEL := var/workload/model.joblib
 
-# Type-checked: the schema tree and the pure cores.
-TYPED := schemas masc/runtime/core.py masc/runtime/inprocess.py masc/runtime/processes.py \
-         masc/lab/processes.py world services/arbiter services/autonomy/planner.py \
-         services/autonomy/speed_limit.py services/wheel_gateway/envelope.py
+# Type-checked: the whole tree (stricter for the runtime, schemas, world and the cores:
+# pyproject.toml [tool.mypy]).
+TYPED := masc schemas services world analysis
 
 # Pins read from requirements.lock, the one source of versions.
 CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)

@@ -13,6 +13,7 @@ import numpy as np
 from pydantic import Field
 
 from masc.runtime.config import Params, load_params
+from schemas.workload import AOI
 
 #: AOI codes used in feature arrays; order fixed (it is part of the feature-config hash).
 AOI_NAMES: tuple[str, ...] = ("driving", "surveillance", "elsewhere", "unknown")
@@ -52,7 +53,7 @@ class ScreenLayout(Params):
                 return r
         raise KeyError(f"no AOI {name!r} in the screen layout")
 
-    def aoi_of(self, x: float, y: float, valid: bool = True) -> str:
+    def aoi_of(self, x: float, y: float, valid: bool = True) -> AOI:
         if not valid:
             return "unknown"
         for r in self.aois:

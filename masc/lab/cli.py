@@ -11,7 +11,7 @@ from pathlib import Path
 from pydantic import ValidationError
 
 from schemas import TrialConfig
-from schemas.trial import task_urgency
+from schemas.trial import AutonomyKind, task_urgency
 
 
 def _trial_args(p: argparse.ArgumentParser) -> None:
@@ -68,7 +68,7 @@ def apply_cli_settings(items: list[str], prog: str) -> bool:
     return True
 
 
-def default_autonomy() -> str:
+def default_autonomy() -> AutonomyKind:
     """The autonomy used when --autonomy is not given (config/autonomy.yaml `default`)."""
     from masc.runtime.config import load_params
     from services.autonomy.core import AutonomyParams

@@ -343,10 +343,10 @@ def main(argv: list[str] | None = None) -> int:
     a = ap.parse_args(argv)
     try:
         if a.cmd == "list":
-            for n in list_studies():
-                st = load_study(n)
+            for name in list_studies():
+                st = load_study(name)
                 print(
-                    f"{n:8s} {st.participants:3d} participants  "
+                    f"{name:8s} {st.participants:3d} participants  "
                     f"{len(st.condition_ids):2d} conditions"
                     f"  {st.title}"
                 )

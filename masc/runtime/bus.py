@@ -233,7 +233,7 @@ class Bus:
             f"{self.namespace}/alive/{self.service}"
         )
 
-    def watch_alive(self, callback: Callable[[str, bool], None]):
+    def watch_alive(self, callback: Callable[[str, bool], None]) -> zenoh.Subscriber:
         """Call callback(service, present) on liveliness changes (history included)."""
         prefix = f"{self.namespace}/alive/"
 

@@ -36,7 +36,7 @@ class StopFlag:
         self.event = threading.Event()
 
     def install(self) -> None:
-        def handler(signum, frame):
+        def handler(signum: int, frame: object) -> None:
             self.event.set()
 
         signal.signal(signal.SIGTERM, handler)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import fields, replace
-from typing import Literal
 
 import numpy as np
 from pydantic import Field
@@ -26,15 +25,16 @@ from schemas import (
     unstamped,
 )
 from schemas.autonomy import PlanStatus
+from schemas.trial import AutonomyKind
 from services.autonomy.geometric import GeometricParams, GeometricPlanner
-from services.autonomy.planner import PlanRequest, PlanResult
+from services.autonomy.planner import Planner, PlanRequest, PlanResult
 from services.autonomy.speed_limit import SpeedLimiter
 from world.steering import SteeringParams
 from world.track import Track, load_track
 
 
 class AutonomyParams(Params):
-    default: Literal["nmpc", "geometric"]
+    default: AutonomyKind
     replan_period_s: float = Field(gt=0)
     plan_dt_s: float = Field(gt=0)
     horizon_s: float = Field(gt=0)
@@ -82,7 +82,7 @@ class AutonomyCore(Core):
         self.period_s = self.p.replan_period_s
         self.planner = self._make_planner(cfg)
 
-    def _make_planner(self, cfg: TrialConfig):
+    def _make_planner(self, cfg: TrialConfig) -> Planner:
         if cfg.autonomy == "geometric":
             self.receding = None
             return GeometricPlanner(

@@ -31,6 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from schemas import SurveillanceSet
+from schemas.surveillance import Answer
 
 from .params import AttentionParams, Individual, ObserverParams
 
@@ -67,12 +68,12 @@ class Observer:
         difficulty: float,
         inspect_s: float,
         rng: np.random.Generator,
-    ) -> str:
+    ) -> Answer:
         """'danger' or 'clear' after `inspect_s` seconds of looking at the set."""
         d = self.dprime(difficulty, inspect_s)
         mu = 0.0 if threat_on_screen is None else (0.5 * d if threat_on_screen else -0.5 * d)
         x = mu + float(rng.standard_normal())
-        answer = "danger" if x > self.p.criterion else "clear"
+        answer: Answer = "danger" if x > self.p.criterion else "clear"
         if rng.random() < self.p.lapse_rate:
             answer = "clear" if answer == "danger" else "danger"
         return answer
@@ -86,7 +87,7 @@ class PendingSet:
     required_s: float
     inspected_s: float = 0.0
     decided: bool = False
-    answer: str | None = None
+    answer: Answer | None = None
     ended: bool = False
 
 
@@ -94,7 +95,7 @@ class PendingSet:
 class Press:
     t_s: float
     set_id: int
-    answer: str
+    answer: Answer
 
 
 class Attention:
@@ -214,10 +215,9 @@ class Attention:
                 if cur.inspected_s >= cur.required_s or (time_left <= 0.0 and cur.inspected_s > 0):
                     cur.decided = True
                     seen = threat_on_screen if screens is None else screens.get(cur.set_id)
-                    cur.answer = self.observer.decide(
-                        seen, cur.difficulty, cur.inspected_s, self.rng
-                    )
-                    self.presses.append(Press(t_s + o.motor_time_s, cur.set_id, cur.answer))
+                    answer = self.observer.decide(seen, cur.difficulty, cur.inspected_s, self.rng)
+                    cur.answer = answer
+                    self.presses.append(Press(t_s + o.motor_time_s, cur.set_id, answer))
                     self._switch(t_s, "driving")
                 elif defer or t_s - self.t_switch >= p.gaze_shift_s + self.max_glance_s(speed_mps):
                     # back to the road when the glance is as long as it tolerates, or at once

@@ -40,7 +40,7 @@ from .attention import Attention
 from .experience import Experience, LoadModel, answer_surveys
 from .eyes import EyeModel
 from .params import Individual, ParticipantParams, load_participant_params
-from .perception import DisplayView
+from .perception import DisplayView, Frame
 from .steering import Arm, TwoPointSteering
 
 EYE_RATE_HZ = 30.0  # eye tracker rate (spec section 1: Tobii Pro Glasses 2 at 30 Hz)
@@ -98,13 +98,13 @@ class ParticipantCore(Core):
 
     # -- helpers ------------------------------------------------------------------------------
 
-    def _perceive_lateral(self, f) -> None:
+    def _perceive_lateral(self, f: Frame) -> None:
         """Lateral position on the road and its rate, as the display shows them."""
         _, lat, psi_road = self.track.project(f.x_m, f.y_m, f.s_m)
         self._lateral_m = lat
         self._lateral_rate = f.speed_mps * math.sin(f.yaw_rad - psi_road)
 
-    def time_to_tolerance_s(self, f, t_s: float) -> float:
+    def time_to_tolerance_s(self, f: Frame, t_s: float) -> float:
         """Time to line crossing (TLC, Godthelp, Milgram & Blaauw 1984) of its own lateral
         tolerance (``defer_lateral_error_m``), from its last look at the display and the time
         since: lateral distance over lateral rate (the simple approximation, van Winsum et al.
@@ -132,7 +132,7 @@ class ParticipantCore(Core):
             if abs(lat) < self.track.obstacle_radius_m + VEHICLE_HALF_WIDTH_M:
                 self.exp.obstacles_hit += 1
 
-    def _defer(self, f, t_s: float) -> bool:
+    def _defer(self, f: Frame | None, t_s: float) -> bool:
         """Driving needs the eyes: a seen obstacle close ahead, a large lateral error, or too
         little time before the car leaves its lateral tolerance: a glance starts only when that
         time exceeds the glance plus a margin, and one under way ends when the margin is

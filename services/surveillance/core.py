@@ -29,6 +29,7 @@ from .task import (
     Outcome,
     PaceSchedule,
     PhaseChange,
+    SetInfo,
     SurveillanceTask,
 )
 
@@ -178,7 +179,7 @@ class SurveillanceCore(Core):
             urgency=s.urgency,
         )
 
-    def _screen_msg(self, s, valid: bool) -> SurveillanceScreen:
+    def _screen_msg(self, s: SetInfo, valid: bool) -> SurveillanceScreen:
         """The set's appearance from the generator's difficulty terms (no rendering needed)."""
         terms = difficulty_terms(s.difficulty, self.p.stimuli)
         danger = s.truth == "danger"

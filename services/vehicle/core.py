@@ -218,7 +218,9 @@ class VehicleCore(Core):
                 hits.append(k)
         return hits
 
-    def _event(self, kind: str, x: float, y: float, idx: int | None = None, detail: str = ""):
+    def _event(
+        self, kind: str, x: float, y: float, idx: int | None = None, detail: str = ""
+    ) -> Output:
         return (
             "vehicle/event",
             VehicleEvent(

@@ -34,8 +34,10 @@ from typing import Any
 
 from masc.runtime.core import Core, Inputs, Output
 from schemas import TOPICS, unstamped
-from schemas.workload import EyeTrackerStatus, GazeSample, GazeSampleData
+from schemas.workload import AOI, EyeTrackerStatus, GazeSample, GazeSampleData
 from world.screen import ScreenLayout, load_layout
+
+_VALID_AOIS = ("driving", "surveillance", "elsewhere")
 
 
 class DeviceLibraryMissing(ImportError):
@@ -81,8 +83,7 @@ def make_sample(
     pl: float | None, pr: float | None, valid: bool = True,
 ) -> GazeSampleData:  # fmt: skip
     """Sample with its AOI from the layout; a non-finite gaze point makes it invalid."""
-    ok = valid and x is not None and y is not None and math.isfinite(x) and math.isfinite(y)
-    if not ok:
+    if not (valid and x is not None and y is not None and math.isfinite(x) and math.isfinite(y)):
         return GazeSampleData(float(t), 0.0, 0.0, "unknown", _pupil(pl), _pupil(pr), False)
     return GazeSampleData(
         float(t), float(x), float(y), layout.aoi_of(float(x), float(y)),
@@ -152,9 +153,8 @@ class CsvReplaySource(_ReplayBase):
                 if self.recompute and layout is not None:
                     yield make_sample(layout, t, x, y, _f(pl), _f(pr), valid)
                 else:
-                    aoi = row.get("aoi") or "unknown"
-                    if not valid or aoi not in ("driving", "surveillance", "elsewhere"):
-                        aoi = "unknown" if not valid else aoi
+                    raw = row.get("aoi") or "unknown"
+                    aoi: AOI = raw if valid and raw in _VALID_AOIS else "unknown"  # type: ignore[assignment]
                     yield GazeSampleData(t, x, y, aoi, _pupil(_f(pl)), _pupil(_f(pr)), valid)
 
 
