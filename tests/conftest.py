@@ -38,3 +38,12 @@ def chromium_path():
     if not os.path.exists(CHROMIUM):
         pytest.skip("Debian chromium not installed (make browser-deps)")
     return CHROMIUM
+
+
+@pytest.fixture(scope="session")
+def acados_overwritten(tmp_path_factory):
+    """casadi 3.8's folder with comma-deps-acados' copies written over it (skips if those
+    copies are not on disk)."""
+    from casadi_scratch import acados_overwritten_site
+
+    return acados_overwritten_site(tmp_path_factory)

@@ -21,7 +21,7 @@ from services.surveillance.sources import InProcessSource
 
 CHROMIUM = "/usr/bin/chromium"
 #: MASC_DOC_SCREENSHOTS=1 refreshes the screenshot in the docs; otherwise it goes to tmp_path.
-DOC_IMG = Path(__file__).resolve().parents[2] / "docs" / "img" / "surveillance.png"
+DOC_IMG = Path(__file__).resolve().parents[3] / "docs" / "img" / "surveillance.png"
 ARGS = [
     "--no-sandbox",
     "--disable-gpu",
