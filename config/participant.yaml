@@ -187,7 +187,6 @@ surveys:
   # individual bias + noise, clipped to 0..100. Quantities (means over the trial): load (0..1),
   # time pressure (0..1), torque |tau_h| (Nm), lane error (m), surveillance misses (fraction of the
   # sets it saw), obstacles hit (count), disagreement (Nm of torque against the wheel's motion).
-  tlx_step: 5
   tlx_noise_sd: 7.0                    # within-person rating noise (assumed)
   mental: {base: 10.0, load: 80.0, time_pressure: 20.0}
   physical: {base: 5.0, torque_nm: 25.0, disagreement_nm: 20.0}
@@ -195,15 +194,12 @@ surveys:
   performance: {base: 10.0, lane_error_m: 35.0, miss_fraction: 50.0, obstacles_hit: 15.0}
   effort: {base: 10.0, load: 60.0, torque_nm: 15.0}
   frustration: {base: 5.0, disagreement_nm: 40.0, miss_fraction: 30.0, obstacles_hit: 15.0}
-  # Uni-dimensional workload scale, 0 (very low) .. 10 (very high), integer (the dissertation's
-  # Experiment 1 scale; range chosen here): raw TLX / 10 with its own noise.
-  workload_scale_max: 10
-  workload_noise_sd: 0.7
-  # Uni-dimensional trust scale, 1 (no trust) .. 7 (complete trust), integer (Jian et al. 2000
-  # item scale; Muir & Moray 1996): base + individual propensity - gains * experienced
-  # disagreement, lane error and obstacles hit, + noise.
-  trust_min: 1
-  trust_max: 7
+  # Ranges and steps of every scale are the survey definitions a person answers too
+  # (schemas/survey.py): TLX 0..100 in 5s, workload 0..20, trust 1..7.
+  # Uni-dimensional workload scale: raw TLX / 100 * 20 with its own noise, on the scale's steps.
+  workload_noise_sd: 1.4
+  # Uni-dimensional trust scale (Muir & Moray 1996): base + individual propensity - gains *
+  # experienced disagreement, lane error and obstacles hit, + noise.
   trust_base: 5.5
   trust_disagreement_per_nm: -2.5
   trust_lane_error_per_m: -1.2
@@ -224,6 +220,9 @@ populations:
     off_road_scale: {mean: 1.0, sd: 0.15, min: 0.6, max: 1.5}
     tlx_bias: {mean: 0.0, sd: 8.0, min: -25.0, max: 25.0}
     trust_propensity: {mean: 0.0, sd: 0.6, min: -2.0, max: 2.0}
+    # the reference studies recruited students and staff (assumed: young adults)
+    age_years: {mean: 24.0, sd: 4.0, min: 18.0, max: 40.0}
+    driving_years: {mean: 6.0, sd: 3.0, min: 1.0, max: 20.0}
     eyes: {}
   # Novices: slower, noisier steering and longer glances away (Mourant & Rockwell 1972, Hum
   # Factors 14:325; Chapman & Underwood 1998); assumed magnitudes.
@@ -237,6 +236,8 @@ populations:
     off_road_scale: {mean: 1.2, sd: 0.2, min: 0.7, max: 1.8}
     tlx_bias: {mean: 5.0, sd: 9.0, min: -25.0, max: 30.0}
     trust_propensity: {mean: 0.2, sd: 0.7, min: -2.0, max: 2.0}
+    age_years: {mean: 19.0, sd: 1.5, min: 17.0, max: 25.0}
+    driving_years: {mean: 1.0, sd: 0.5, min: 0.0, max: 2.0}
     eyes: {}
   # Older drivers (65+): slower processing and search (Salthouse 1996, Psychol Rev 103:403),
   # shorter tolerated glances away, smaller pupils and TEPR (Winn et al. 1994; Piquado et al. 2010,
@@ -251,6 +252,8 @@ populations:
     off_road_scale: {mean: 0.85, sd: 0.12, min: 0.5, max: 1.3}
     tlx_bias: {mean: 0.0, sd: 9.0, min: -25.0, max: 25.0}
     trust_propensity: {mean: 0.4, sd: 0.6, min: -2.0, max: 2.0}
+    age_years: {mean: 71.0, sd: 4.0, min: 65.0, max: 85.0}
+    driving_years: {mean: 45.0, sd: 8.0, min: 20.0, max: 65.0}
     eyes:
       baseline_pupil_mm: {mean: 3.3, sd: 0.6, min: 2.0, max: 6.0}
       tepr_gain_mm: {mean: 0.3, sd: 0.1, min: 0.03, max: 0.8}

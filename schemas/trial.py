@@ -12,7 +12,9 @@ from .autonomy import SpeedMode
 from .base import Strict
 
 RunMode = Literal["inprocess", "lockstep", "realtime"]
-DriverKind = Literal["hands-off", "preview", "model"]
+#: who steers: a scripted driver (hands-off, preview), the simulated participant (model) or a
+#: person (human: no driver process; the torque is the wheel's own measurement)
+DriverKind = Literal["hands-off", "preview", "model", "human"]
 AutonomyKind = Literal["nmpc", "geometric"]
 Urgency = Literal["none", "low", "high"]
 
@@ -47,6 +49,9 @@ class TrialConfig(Strict):
     population: Annotated[str, Field(max_length=32)] = "default"
     max_time_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 300.0
     mode: RunMode = "inprocess"
+    #: the surveillance task alone, no vehicle (its training phase): the participant at the
+    #: station with the wheel's paddles and the surveillance screen, the schedule over max_time_s
+    task_only: bool = False
     #: monotonic epoch (ns) of t_sim = 0 in real-time mode; set by the launcher
     t0_mono_ns: Annotated[int, Field(ge=0)] = 0
 

@@ -16,8 +16,13 @@ from masc.runtime.processes import ProcessEntry, active
 from schemas import TrialConfig
 
 
+def drives(cfg: TrialConfig) -> bool:
+    """A vehicle runs (every trial but the surveillance task's training alone)."""
+    return not cfg.task_only
+
+
 def scripted_driver(cfg: TrialConfig) -> bool:
-    return cfg.driver in ("hands-off", "preview")
+    return drives(cfg) and cfg.driver in ("hands-off", "preview")
 
 
 def simulated_participant(cfg: TrialConfig) -> bool:
@@ -31,10 +36,10 @@ def task_runs(cfg: TrialConfig) -> bool:
 
 P = ProcessEntry
 PROCESSES: tuple[ProcessEntry, ...] = (
-    P("vehicle", "services.vehicle", doc="14-DoF plant, trial events"),
+    P("vehicle", "services.vehicle", run_if=drives, doc="14-DoF plant, trial events"),
     P("wheel_gateway", "services.wheel_gateway", doc="torque envelope, watchdog, the wheel"),
-    P("arbiter", "services.arbiter", doc="control consolidation (Eq. 3.1, 3.2, 3.4)"),
-    P("autonomy", "services.autonomy", doc="speed limit (Eq. 4.2, 4.3) and planner"),
+    P("arbiter", "services.arbiter", run_if=drives, doc="control consolidation (Eq. 3.1-3.4)"),
+    P("autonomy", "services.autonomy", run_if=drives, doc="speed limit (Eq. 4.2, 4.3), planner"),
     P("driver", "services.driver", run_if=scripted_driver, doc="hands-off/preview driver"),
     P(
         "participant",
@@ -43,7 +48,7 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         run_if=simulated_participant,
         doc="the simulated participant's hands, eyes and answers",
     ),
-    P("workload", "services.workload", roles=("eye",), doc="workload estimate w, e"),
+    P("workload", "services.workload", run_if=drives, roles=("eye",), doc="workload w, e"),
     P("surveillance", "services.surveillance", run_if=task_runs, doc="secondary task"),
     P(
         "surveillance_page",

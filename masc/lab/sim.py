@@ -1,26 +1,30 @@
-"""In-silico studies: simulated participants through a study's schedule, faster than real time.
+"""In-silico studies: simulated participants through a study's sessions, faster than real time.
 
 ``masc sim --study NAME --participants N --seed S --out DIR [--jobs J] [--no-training] [--report]``
+``masc sim --resume DIR``
 
-Each simulated participant k (0-based; label sub-<k+1>, its participant seed derived from S and k)
-goes through the study's training phases (unless --no-training; a surveillance-only phase runs
-the task alone: the participant, the wheel's paddles and the surveillance screen, no vehicle)
-and then its Latin-square order, every trial in-process (masc.lab.trial.run_inprocess:
-deterministic, no bus). A trial in which an obstacle is hit is stopped at the hit and restarted
-with a new trial seed, as the protocol says, at most ``restart.max_restarts`` times; the last
-attempt is kept. The same participant (its individual parameters and what it learnt) carries
-across its trials.
+Each simulated participant k (0-based; code sub-<k+1>) goes through its session as the session
+engine lays it out (masc.lab.session: consent, demographics, set-up, the sickness questionnaire,
+the training phases unless --no-training, its Latin-square order with the surveys after each
+trial, the questionnaire after), every trial in-process (masc.lab.runner.InProcessExecutor:
+deterministic, no bus), every answer from the simulated participant model. The engine's restart
+rule restarts a trial in which an obstacle is hit (at most ``restart.max_restarts`` times); the
+same participant (its individual parameters and what it learnt) carries across its trials. A
+person's session in the lab goes through the same engine (the experimenter service).
 
 Outputs:
 - ``DIR/logs/<participant>/<trial_id>/`` the trial log (trial.mcap) and metrics.json of every
-  attempt, and survey.json of each kept trial;
+  attempt;
 - ``DIR/trials.csv``: one row per completed (kept) trial: participant, trial_index, condition,
   one column per factor, every key of metrics.json, restarts, tlx_raw, the six TLX subscales,
-  workload_scale, trust_scale, and bookkeeping (attempt, track, seed, participant_seed, and
-  log: the trial's MCAP file relative to DIR);
-- ``DIR/training.csv``: the same for the training trials;
-- ``DIR/study.json``: the design (factors and levels) for the analysis; ``DIR/sim.json``: the
-  run's options, timing and restart counts.
+  workload_scale, trust_scale, bookkeeping (attempt, track, seed, participant_seed, and log: the
+  trial's MCAP file relative to DIR), then the study's extra survey columns; written row by row;
+- ``DIR/training.csv``: the same for the training trials; ``DIR/surveys.csv``: every answered
+  survey page with its items and scores;
+- ``DIR/journal/<participant>.jsonl``: the session engine's events (``--resume DIR`` replays them
+  and carries on: an attempt under way when the run was killed runs again the same);
+- ``DIR/study.json``: the design for the analysis; ``DIR/sim.json``: the run's options, timing
+  and restart counts.
 
 ``--max-time-s`` caps every trial's simulated time (smoke tests and benchmarks only: capped
 trials do not reach the finish and their metrics are not the study's).
@@ -29,62 +33,27 @@ trials do not reach the finish and their metrics are not the study's).
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import multiprocessing as mp
+import shutil
 import sys
 import threading
 import time
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from masc.lab.metrics import METRIC_KEYS
+from masc.lab.runner import (
+    InProcessExecutor,
+    Journal,
+    RowsCsv,
+    SimulatedParticipant,
+    run_session,
+    training_columns,
+)
+from masc.lab.session import Session, TrialDue, attempt_dir
 from masc.lab.studies import Study, StudyError, load_study, participant_label
 from masc.runtime.config import settings
-from masc.runtime.core import Core, Inputs, Output
-from schemas import TrialConfig, VehicleEvent
-
-SURVEY_KEYS = (
-    "tlx_raw",
-    "tlx_mental",
-    "tlx_physical",
-    "tlx_temporal",
-    "tlx_performance",
-    "tlx_effort",
-    "tlx_frustration",
-    "workload_scale",
-    "trust_scale",
-)
-_PSEED, _TSEED = 0x5EED, 0x7A1
-
-
-def derived_seed(*parts: int) -> int:
-    return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] & 0x7FFFFFFF)
-
-
-class ObstacleWatch(Core):
-    """The experimenter's eye on the run: the trial is over once an obstacle is hit (the barrel
-    explodes on screen), so that it can be restarted."""
-
-    name = "restart_watch"
-    period_s = 0.01
-    inputs = ("vehicle/event",)
-    outputs = ()
-
-    def __init__(self) -> None:
-        self.hit = False
-
-    def step(self, t_s: float, inp: Inputs) -> list[Output]:
-        for ev in inp.drain("vehicle/event"):
-            if isinstance(ev, VehicleEvent) and ev.kind == "obstacle_hit":
-                self.hit = True
-        return []
-
-    def done(self) -> bool:
-        return self.hit
 
 
 @dataclass(frozen=True)
@@ -110,137 +79,66 @@ def _overrides(o: SimOptions) -> dict[str, Any]:
     return d
 
 
-def _run_one(
-    cfg: TrialConfig, out: Path, individual: Any, watch: bool, surveillance_only: bool = False
-) -> tuple[Any, Any, bool]:
-    """One attempt: (TrialResult, the participant core, obstacle hit).
+def new_session(study: Study, who: str, opts: SimOptions) -> Session:
+    return Session(study, who, opts.seed, training=opts.training, overrides=_overrides(opts))
 
-    `surveillance_only`: the task alone, as in its training phase (no vehicle, no autonomy): the
-    participant at the station with the wheel's paddles and the surveillance screen, the schedule
-    running over ``cfg.max_time_s``."""
-    from masc.lab.processes import build_core, build_cores
-    from masc.lab.trial import run_inprocess
-    from services.participant.core import ParticipantCore
-    from services.surveillance.core import SurveillanceCore
 
-    cores: list[Core] = []
-    participant = None
-    if surveillance_only:
-        participant = ParticipantCore(cfg, individual=individual)
-        wheel = build_core("wheel_gateway", cfg)
-        cores = [wheel, SurveillanceCore(cfg, schedule_by="time"), participant]
-    else:
-        for c in build_cores(cfg):
-            if c.name == "driver":
-                participant = ParticipantCore(cfg, individual=individual)
-                c = participant
-            cores.append(c)
-    w = ObstacleWatch()
-    if watch:
-        cores.append(w)
-    res = run_inprocess(cfg, out, cores=cores)
-    hit = bool(res.metrics.get("obstacles_hit") or 0) or w.hit
-    return res, participant, hit
+def restore_session(study: Study, who: str, opts: SimOptions, journal: Journal) -> Session:
+    """The participant's session from its journal; an attempt it was killed in runs again the
+    same (its partial log is moved aside)."""
+    events = journal.read()
+    s = Session.restore(
+        study,
+        who,
+        opts.seed,
+        events,
+        interrupted="discard",
+        training=opts.training,
+        overrides=_overrides(opts),
+    )
+    if len(s.journal) != len(events):
+        journal.rewrite(s.journal)
+    due = s.next()
+    if isinstance(due, TrialDue):
+        partial = Path(opts.out) / attempt_dir(who, due.trial_id)
+        if partial.exists():
+            k = 1
+            while (aside := partial.with_name(f"{partial.name}.partial{k}")).exists():
+                k += 1
+            shutil.move(str(partial), str(aside))
+    return s
 
 
 def run_participant(k: int, n: int, opts: SimOptions, ticks: Any = None) -> dict[str, Any]:
-    """Everything participant k does in the study; rows for trials.csv and training.csv."""
-    from services.participant.params import Individual, load_participant_params
-
+    """Everything participant k (0-based, code sub-<k+1>) does in the study, through the session
+    engine; rows for trials.csv, training.csv and surveys.csv."""
     study = load_study(opts.study)
     who = participant_label(k, n)
-    pseed = derived_seed(opts.seed, k, _PSEED)
-    individual = Individual.draw(load_participant_params(), opts.population, pseed)
-    over = _overrides(opts)
-    logs = Path(opts.out) / "logs" / who
-    rows: list[dict[str, Any]] = []
-    training_rows: list[dict[str, Any]] = []
-    restarts_total = 0
-    sim_s = wall_s = 0.0
+    journal = Journal(Path(opts.out) / "journal" / f"{who}.jsonl")
+    session = restore_session(study, who, opts, journal) if journal.path.exists() else None
+    if session is None:
+        session = new_session(study, who, opts)
+    participant = SimulatedParticipant(session, opts.population)
+    executor = InProcessExecutor(Path(opts.out), participant)
 
-    if opts.training:
-        for i, tt in enumerate(study.training):
-            tid = f"{who}-train{i + 1:02d}"
-            extra = {**over}
-            if opts.max_time_s is None:
-                extra["max_time_s"] = tt.max_time_s
-            cfg = study.training_config(
-                tt,
-                i,
-                trial_id=tid,
-                seed=derived_seed(opts.seed, k, 1000 + i, _TSEED),
-                participant_seed=pseed,
-                **extra,
-            )
-            only = tt.kind == "surveillance-only"
-            res, part, _ = _run_one(cfg, logs / tid, individual, False, surveillance_only=only)
-            part.remember()
-            sim_s += res.sim_s
-            wall_s += res.wall_s
-            training_rows.append(
-                {
-                    "participant": who,
-                    "trial_index": i + 1,
-                    "label": tt.label,
-                    "kind": tt.kind,
-                    **res.metrics,
-                    "log": str((logs / tid / "trial.mcap").relative_to(opts.out)),
-                }
-            )
-            if ticks is not None:
-                ticks.put(1)
+    def on_trial(due: TrialDue, _res: Any) -> None:
+        if ticks is not None and due.attempt == 0:
+            ticks.put(("tick", 1))
 
-    levels = {c: study.levels_of(c) for c in study.condition_ids}
-    for pos, cond in enumerate(study.order(k)):
-        restarts = 0
-        attempt = 0
-        while True:
-            tid = f"{who}-t{pos + 1:02d}-a{attempt}"
-            cfg = study.trial_config(
-                cond,
-                pos,
-                trial_id=tid,
-                seed=derived_seed(opts.seed, k, pos, attempt, _TSEED),
-                participant_seed=pseed,
-                **over,
-            )
-            rule = study.restart
-            res, part, hit = _run_one(cfg, logs / tid, individual, watch=rule.on_obstacle_hit)
-            sim_s += res.sim_s
-            wall_s += res.wall_s
-            if hit and rule.on_obstacle_hit and attempt < rule.max_restarts:
-                part.remember()
-                restarts += 1
-                attempt += 1
-                continue
-            break
-        survey = part.survey()
-        (logs / tid / "survey.json").write_text(json.dumps(survey, indent=2, sort_keys=True))
-        restarts_total += restarts
-        row: dict[str, Any] = {"participant": who, "trial_index": pos + 1, "condition": cond}
-        row.update(levels[cond])
-        row.update(res.metrics)
-        row["restarts"] = restarts
-        row.update({key: survey[key] for key in SURVEY_KEYS})
-        row.update(
-            {
-                "attempt": attempt,
-                "track": cfg.track,
-                "seed": cfg.seed,
-                "participant_seed": pseed,
-                "log": str((logs / tid / "trial.mcap").relative_to(opts.out)),
-            }
-        )
-        rows.append(row)
+    def on_row(row: dict[str, Any]) -> None:
         if ticks is not None:
-            ticks.put(1)
+            ticks.put(("row", row))
+
+    stats = run_session(session, executor, participant, journal, on_row, on_trial)
     return {
         "participant": who,
-        "rows": rows,
-        "training_rows": training_rows,
-        "restarts": restarts_total,
-        "sim_s": sim_s,
-        "wall_s": wall_s,
+        "rows": session.rows(),
+        "training_rows": session.training_rows(),
+        "survey_rows": session.survey_rows(),
+        "restarts": sum(s.restarts for s in session.slots),
+        "sim_s": stats.sim_s,
+        "wall_s": stats.wall_s,
+        "ended": session.next().kind,
     }
 
 
@@ -251,25 +149,53 @@ def _worker(args: tuple[int, int, SimOptions, Any]) -> dict[str, Any]:
 def _write_csv(path: Path, rows: list[dict[str, Any]], first: list[str]) -> None:
     cols = list(first)
     for r in rows:
-        for key in r:
-            if key not in cols:
-                cols.append(key)
-    with path.open("w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=cols)
-        w.writeheader()
-        for r in rows:
-            w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in cols})
+        cols += [k for k in r if k not in cols]
+    RowsCsv(path, cols).start(rows)
+
+
+def _row_key(r: dict[str, Any]) -> tuple[str, int]:
+    return (str(r["participant"]), int(r["trial_index"]))
+
+
+RUN_FILE = "run.json"
 
 
 def run_study(
     study: Study, participants: int, opts: SimOptions, jobs: int = 1, progress: bool = True
 ) -> dict[str, Any]:
-    """Run the whole in-silico study; returns the summary written to DIR/sim.json."""
+    """Run the whole in-silico study; returns the summary written to DIR/sim.json.
+
+    trials.csv grows row by row as trials complete (its columns fixed by the study before the
+    first row); once every participant is done it is rewritten in participant order, so the file
+    does not depend on which worker finished first. Each participant's session is journaled in
+    DIR/journal/, so a killed run resumes (`masc sim --resume DIR`) where it was."""
     from tqdm import tqdm
 
     out = Path(opts.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.json").write_text(json.dumps(study.design(), indent=2))
+    run = {"options": asdict(opts), "participants": participants, "settings": settings()}
+    (out / RUN_FILE).write_text(json.dumps(run, indent=2))
+    columns = new_session(study, participant_label(0, participants), opts).trial_columns()
+    # rows of sessions already journaled (a resumed run) come first
+    done_rows: list[dict[str, Any]] = []
+    for k in range(participants):
+        who = participant_label(k, participants)
+        j = Journal(out / "journal" / f"{who}.jsonl")
+        if j.path.exists():
+            done_rows += restore_session(study, who, opts, j).rows()
+    trials_csv = RowsCsv(out / "trials.csv", columns)
+    trials_csv.start(sorted(done_rows, key=_row_key))
+    seen = {_row_key(r) for r in done_rows}
+
+    def take(msg: tuple[str, Any]) -> None:
+        kind, val = msg
+        if kind == "tick":
+            bar.update(val)
+        elif _row_key(val) not in seen:
+            seen.add(_row_key(val))
+            trials_csv.append(val)
+
     # the training phases count in the progress too (they are a good part of the time)
     per_participant = len(study.condition_ids) + (len(study.training) if opts.training else 0)
     total = participants * per_participant
@@ -279,7 +205,7 @@ def run_study(
         total=total, unit="trial", desc=f"sim {study.name}", disable=not progress, file=sys.stderr
     )
     if jobs <= 1:
-        q: Any = _Counter(bar)
+        q: Any = _Direct(take)
         for k in range(participants):
             results.append(run_participant(k, participants, opts, q))
     else:
@@ -289,10 +215,9 @@ def run_study(
             stop = threading.Event()
 
             def pump() -> None:
-                while not stop.is_set():
+                while not stop.is_set() or not q.empty():
                     try:
-                        q.get(timeout=0.2)
-                        bar.update(1)
+                        take(q.get(timeout=0.2))
                     except Exception:
                         continue
 
@@ -302,26 +227,19 @@ def run_study(
                 results = pool.map(
                     _worker, [(k, participants, opts, q) for k in range(participants)]
                 )
-            time.sleep(0.3)
             stop.set()
             th.join()
     bar.close()
     wall = time.perf_counter() - t0
     results.sort(key=lambda r: r["participant"])
     rows = [r for res in results for r in res["rows"]]
-    first = [
-        "participant",
-        "trial_index",
-        "condition",
-        *[f.name for f in study.factors],
-        *METRIC_KEYS,
-        "restarts",
-        *SURVEY_KEYS,
-    ]
-    _write_csv(out / "trials.csv", rows, first)
+    trials_csv.start(sorted(rows, key=_row_key))
     train = [r for res in results for r in res["training_rows"]]
     if train:
-        _write_csv(out / "training.csv", train, ["participant", "trial_index", "label", "kind"])
+        RowsCsv(out / "training.csv", training_columns(train)).start(train)
+    surveys = [r for res in results for r in res["survey_rows"]]
+    if surveys:
+        _write_csv(out / "surveys.csv", surveys, SURVEY_ROW_FIRST)
     sim_s = sum(r["sim_s"] for r in results)
     summary = {
         "study": study.name,
@@ -336,6 +254,7 @@ def run_study(
         "settings": settings(),  # --set tuning changes in force
         "trials": len(rows),
         "restarts": sum(r["restarts"] for r in results),
+        "sessions_ended": {r["participant"]: r["ended"] for r in results},
         "simulated_s": sim_s,
         "wall_s": wall,
         "speed_vs_real_time": sim_s / wall if wall > 0 else None,
@@ -345,14 +264,17 @@ def run_study(
     return summary
 
 
-class _Counter:
-    """Progress ticks in the single-process run."""
+SURVEY_ROW_FIRST = ["participant", "step", "phase", "trial_index", "condition", "survey", "half"]
 
-    def __init__(self, bar: Any) -> None:
-        self.bar = bar
 
-    def put(self, n: int) -> None:
-        self.bar.update(n)
+class _Direct:
+    """The workers' queue in a single-process run."""
+
+    def __init__(self, take: Any) -> None:
+        self.take = take
+
+    def put(self, msg: tuple[str, Any]) -> None:
+        self.take(msg)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -360,10 +282,16 @@ def main(argv: list[str] | None = None) -> int:
         prog="masc sim",
         description="in-silico study with simulated participants (faster than real time)",
     )
-    ap.add_argument("--study", required=True, help="preset name (masc study list) or a .yaml path")
+    ap.add_argument("--study", help="preset name (masc study list) or a .yaml path")
     ap.add_argument("--participants", type=int, default=None, help="default: the study's number")
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", required=True)
+    ap.add_argument("--out", help="output folder")
+    ap.add_argument(
+        "--resume",
+        metavar="DIR",
+        default=None,
+        help="carry on a killed run in DIR with its options (its journal says where it was)",
+    )
     ap.add_argument("--jobs", type=int, default=1, help="participants in parallel processes")
     ap.add_argument("--no-training", dest="training", action="store_false")
     ap.add_argument("--report", action="store_true", help="run analysis.report.analyze(DIR)")
@@ -386,6 +314,14 @@ def main(argv: list[str] | None = None) -> int:
 
     add_settings_arg(ap)
     a = ap.parse_args(argv)
+    if a.jobs < 1:
+        print("masc sim: --jobs must be >= 1", file=sys.stderr)
+        return 2
+    if a.resume:
+        return _resume(Path(a.resume), a)
+    if not a.study or not a.out:
+        print("masc sim: give --study and --out (or --resume DIR)", file=sys.stderr)
+        return 2
     if not apply_cli_settings(a.settings, "masc sim"):
         return 2
     try:
@@ -394,8 +330,8 @@ def main(argv: list[str] | None = None) -> int:
         print(f"masc sim: {exc}", file=sys.stderr)
         return 2
     n = a.participants or study.participants
-    if n < 1 or a.jobs < 1 or a.seed < 0:
-        print("masc sim: --participants and --jobs must be >= 1, --seed >= 0", file=sys.stderr)
+    if n < 1 or a.seed < 0:
+        print("masc sim: --participants must be >= 1, --seed >= 0", file=sys.stderr)
         return 2
     from services.participant.params import load_participant_params
 
@@ -418,16 +354,45 @@ def main(argv: list[str] | None = None) -> int:
     except Exception as exc:
         print(f"masc sim: invalid override: {exc}", file=sys.stderr)
         return 2
+    if (Path(opts.out) / "journal").exists():
+        print(
+            f"masc sim: {opts.out} holds a run already: carry it on with --resume {opts.out}, "
+            "or choose another --out",
+            file=sys.stderr,
+        )
+        return 2
+    return _run(study, n, opts, a)
+
+
+def _resume(out: Path, a: argparse.Namespace) -> int:
+    from masc.runtime.config import apply_settings
+
+    try:
+        run = json.loads((out / RUN_FILE).read_text())
+    except (OSError, ValueError) as exc:
+        print(f"masc sim: --resume {out}: no run to resume ({exc})", file=sys.stderr)
+        return 2
+    apply_settings(run.get("settings", {}))
+    opts = SimOptions(**{**run["options"], "out": str(out)})
+    try:
+        study = load_study(opts.study)
+    except StudyError as exc:
+        print(f"masc sim: {exc}", file=sys.stderr)
+        return 2
+    return _run(study, int(run["participants"]), opts, a)
+
+
+def _run(study: Study, n: int, opts: SimOptions, a: argparse.Namespace) -> int:
     summary = run_study(study, n, opts, a.jobs, progress=not a.quiet)
     print(json.dumps(summary, indent=2))
-    print(f"trials: {Path(a.out) / 'trials.csv'}")
+    print(f"trials: {Path(opts.out) / 'trials.csv'}")
     if a.report:
         try:
             from analysis.report import analyze
         except ImportError:
             print("masc sim: --report: analysis.report is not available", file=sys.stderr)
             return 0
-        print(f"report: {analyze(Path(a.out))}")
+        print(f"report: {analyze(Path(opts.out))}")
     return 0
 
 

@@ -44,6 +44,7 @@ SETTABLE = frozenset(TrialConfig.model_fields) - {
     "participant_seed",
     "seed",
     "track",
+    "task_only",
 }
 Survey = Literal["nasa_tlx", "workload_scale", "trust_scale", "jian_trust"]
 
@@ -113,6 +114,38 @@ class RestartRule(_S):
     max_restarts: Annotated[int, Field(ge=0, le=20)] = 3
 
 
+class SsqSpec(_S):
+    """Simulator-sickness questionnaire (Kennedy et al. 1993) before and after the trials, and its
+    stop rule: the session ends when a total score reaches ``stop_total`` or a nausea, vertigo
+    or dizziness symptom is rated severe (3)."""
+
+    before: bool = True
+    after: bool = True
+    at_breaks: bool = False
+    #: 75 is a choice: in the upper range of scores reported for driving simulators; labs set
+    #: their own ethics-approved value
+    stop_total: Annotated[float, Field(ge=0.0)] = 75.0
+
+
+class SessionSpec(_S):
+    """The steps of a session around the trials (spec section 5: consent and demographics before
+    anything else; the eye tracker's calibration and pupil baseline where the study uses it)."""
+
+    consent: bool = True
+    demographics: bool = True
+    ssq: SsqSpec = SsqSpec()
+    #: wheel set-up: torque-sensor zero and drift check, wheel centred, +-90 deg range, autocentre
+    wheel_setup: bool = True
+    #: eye-tracker calibration and the pupil baseline: "auto" when a trial uses the estimator
+    eye_setup: Literal["auto", "yes", "no"] = "auto"
+    pupil_baseline_recordings: Annotated[int, Field(ge=1, le=5)] = 2
+    pupil_baseline_s: Annotated[float, Field(gt=0.0, le=300.0)] = 30.0
+    #: a break after every N counterbalanced trials (0: no breaks)
+    break_every: Annotated[int, Field(ge=0, le=100)] = 0
+    #: the preset's expected session length, minutes (information for scheduling people)
+    expected_minutes: Annotated[float, Field(gt=0.0, le=600.0)] | None = None
+
+
 def _validated(fields: dict[str, Any]) -> TrialConfig:
     cfg = TrialConfig.model_validate(fields)
     urgency = task_urgency(cfg.urgency, cfg.pace_schedule)
@@ -132,8 +165,14 @@ class Study(_S):
     tracks: Annotated[list[str], Field(min_length=1)]
     track_assignment: Literal["position", "condition"] = "position"
     surveys: list[Survey] = []
+    #: surveys asked once per half of the track (Experiment 2: the pace changes at half way),
+    #: both halves after the trial, one page each
+    surveys_per_half: list[Survey] = []
+    #: NASA-TLX followed by its 15 pairwise comparisons (the weighted score)
+    tlx_pairwise: bool = False
     training: list[TrainingTrial] = []
     restart: RestartRule = RestartRule()
+    session: SessionSpec = SessionSpec()
     notes: str = ""
 
     @model_validator(mode="after")
@@ -155,6 +194,9 @@ class Study(_S):
         ids = [self.condition_id(c) for c in combos]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate conditions {ids}")
+        both = sorted(set(self.surveys) & set(self.surveys_per_half))
+        if both:
+            raise ValueError(f"surveys {both} are asked per trial and per half: choose one")
         # Every condition and training trial must make a valid TrialConfig.
         for c in combos:
             try:

@@ -33,11 +33,12 @@ from schemas import (
     WheelState,
     unstamped,
 )
+from schemas.survey import SurveyAnswer
 from world.steering import SteeringParams
 from world.track import Track, load_track
 
 from .attention import Attention
-from .experience import Experience, LoadModel, answer_surveys
+from .experience import Experience, LoadModel, answer_pages, answer_surveys
 from .eyes import EyeModel
 from .params import Individual, ParticipantParams, load_participant_params
 from .perception import DisplayView, Frame
@@ -266,7 +267,12 @@ class ParticipantCore(Core):
 
     def survey(self) -> dict[str, float]:
         """NASA-TLX subscales (tlx_mental .. tlx_frustration, 0..100), tlx_raw (their mean),
-        workload_scale (0..10) and trust_scale (1..7) for the trial just driven."""
+        workload_scale (0..20) and trust_scale (1..7) for the trial just driven."""
         self.experience()
         self.remember()
         return answer_surveys(self.exp, self.p.surveys, self.ind, self._survey_rng)
+
+    def answer(self, pages: list[tuple[str, int | None, bool]]) -> list[SurveyAnswer]:
+        """The survey pages asked after the trial just driven, answered as a person submits
+        them (schemas/survey.py)."""
+        return answer_pages(pages, self.survey(), self.ind, self._survey_rng)

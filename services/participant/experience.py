@@ -12,8 +12,11 @@ and the load follows it with a first-order lag (tau_s), clipped to 0..1.
 
 Surveys: NASA-TLX subscales (Hart & Staveland 1988) as linear functions of the trial's mean
 experienced quantities, with the participant's own bias and rating noise, rounded to the scale's
-steps; raw TLX = mean of the six (Hart 2006). Uni-dimensional workload (0..workload_scale_max) and
-trust (trust_min..trust_max) scales likewise. Coefficients and ranges: config/participant.yaml.
+steps; raw TLX = mean of the six (Hart 2006). Uni-dimensional workload and trust scales likewise.
+Coefficients: config/participant.yaml; the scales' ranges and steps are the survey definitions a
+person answers too (schemas/survey.py). `answer_pages` turns the answers into the same
+`SurveyAnswer` pages a person submits (NASA-TLX with its pairwise comparisons, the Jian
+checklist, the SSQ, demographics, consent).
 """
 
 from __future__ import annotations
@@ -23,9 +26,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .params import Individual, LoadParams, Subscale, SurveyParams
+from schemas.survey import SURVEYS, TLX_PAIRS, TLX_SUBSCALES, Item, SurveyAnswer
 
-TLX_SUBSCALES = ("mental", "physical", "temporal", "performance", "effort", "frustration")
+from .params import Individual, LoadParams, Subscale, SurveyParams
 
 
 class LoadModel:
@@ -101,21 +104,28 @@ def _subscale(s: Subscale, q: dict[str, float]) -> float:
     return s.base + sum(getattr(s, k) * q[k] for k in q if k in Subscale.model_fields)
 
 
+def _on_scale(item: Item, v: float) -> float:
+    """Round to the item's steps and clip to its range."""
+    lo, hi, step = item.min or 0.0, item.max or 0.0, item.step or 1.0
+    return float(min(hi, max(lo, lo + step * round((v - lo) / step))))
+
+
 def answer_surveys(
     exp: Experience, p: SurveyParams, ind: Individual, rng: np.random.Generator
 ) -> dict[str, float]:
     """NASA-TLX subscales, raw TLX, workload scale and trust scale for one trial."""
     q = exp.means()
     out: dict[str, float] = {}
-    step = p.tlx_step
+    tlx = {it.id: it for it in SURVEYS["nasa_tlx"].items}
     for name in TLX_SUBSCALES:
         v = _subscale(getattr(p, name), q) + ind.tlx_bias + p.tlx_noise_sd * rng.standard_normal()
-        out[f"tlx_{name}"] = float(min(100, max(0, step * round(v / step))))
+        out[f"tlx_{name}"] = _on_scale(tlx[name], v)
     raw = sum(out[f"tlx_{n}"] for n in TLX_SUBSCALES) / len(TLX_SUBSCALES)
     out["tlx_raw"] = float(raw)
-    top = p.workload_scale_max
+    wl = SURVEYS["workload_scale"].items[0]
+    top = float(wl.max or 0.0)
     w = raw / 100.0 * top + p.workload_noise_sd * rng.standard_normal()
-    out["workload_scale"] = float(min(top, max(0, round(w))))
+    out["workload_scale"] = _on_scale(wl, w)
     tr = (
         p.trust_base
         + ind.trust_propensity
@@ -124,5 +134,55 @@ def answer_surveys(
         + p.trust_obstacle_hit * q["obstacles_hit"]
         + p.trust_noise_sd * rng.standard_normal()
     )
-    out["trust_scale"] = float(min(p.trust_max, max(p.trust_min, round(tr))))
+    out["trust"] = tr
+    out["trust_scale"] = _on_scale(SURVEYS["trust_scale"].items[0], tr)
+    return out
+
+
+def answer_pages(
+    pages: list[tuple[str, int | None, bool]],
+    trial: dict[str, float] | None,
+    ind: Individual,
+    rng: np.random.Generator,
+) -> list[SurveyAnswer]:
+    """The survey pages asked (survey id, half, pairwise comparisons asked), answered as
+    `SurveyAnswer`s: trial surveys from `trial` (the values of `answer_surveys`; per-half pages
+    from the same trial values), session surveys from the participant itself. NASA-TLX pairwise
+    comparisons choose the subscale rated higher (the one that contributed more to the workload;
+    ties: the first of the pair)."""
+    out: list[SurveyAnswer] = []
+    for survey, half, asks_pairwise in pages:
+        d = SURVEYS[survey]
+        answers: dict[str, int | float | bool] = {}
+        pairwise: list[str] = []
+        if trial is None and survey in ("nasa_tlx", "workload_scale", "trust_scale", "jian_trust"):
+            raise ValueError(f"{survey} is about a trial: no trial was driven")
+        if survey == "nasa_tlx":
+            assert trial is not None
+            answers = {s: trial[f"tlx_{s}"] for s in TLX_SUBSCALES}
+            if asks_pairwise:
+                pairwise = [a if answers[a] >= answers[b] else b for a, b in TLX_PAIRS]
+        elif survey == "workload_scale":
+            assert trial is not None
+            answers = {"workload": trial["workload_scale"]}
+        elif survey == "trust_scale":
+            assert trial is not None
+            answers = {"trust": trial["trust_scale"]}
+        elif survey == "jian_trust":
+            assert trial is not None
+            # trust items near the trust felt, distrust items near its mirror, with noise
+            for it in d.items:
+                base = 8.0 - trial["trust"] if it.reverse else trial["trust"]
+                answers[it.id] = _on_scale(it, base + 0.6 * rng.standard_normal())
+        elif survey == "ssq":
+            # a healthy participant in a desktop simulator: mostly none, a few slight
+            for it in d.items:
+                answers[it.id] = 1.0 if rng.random() < 0.08 else 0.0
+        elif survey == "demographics":
+            answers = {"age": float(ind.age_years), "driving_years": float(ind.driving_years)}
+        elif survey == "consent":
+            answers = {"agree": True}
+        else:  # pragma: no cover - every SurveyId is handled above
+            raise ValueError(f"no answers for survey {survey!r}")
+        out.append(SurveyAnswer(survey=survey, answers=answers, pairwise=pairwise, half=half))  # type: ignore[arg-type]
     return out

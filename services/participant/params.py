@@ -108,7 +108,6 @@ class Subscale(Params):
 
 
 class SurveyParams(Params):
-    tlx_step: Annotated[int, Field(ge=1, le=50)]
     tlx_noise_sd: NonNeg
     mental: Subscale
     physical: Subscale
@@ -116,10 +115,7 @@ class SurveyParams(Params):
     performance: Subscale
     effort: Subscale
     frustration: Subscale
-    workload_scale_max: Annotated[int, Field(ge=1, le=100)]
     workload_noise_sd: NonNeg
-    trust_min: int
-    trust_max: int
     trust_base: float
     trust_disagreement_per_nm: float
     trust_lane_error_per_m: float
@@ -141,6 +137,9 @@ class PopulationParams(Params):
     off_road_scale: Dist
     tlx_bias: Dist
     trust_propensity: Dist
+    #: what the demographic survey asks (spec section 5); drawn apart from the rest
+    age_years: Dist
+    driving_years: Dist
     eyes: dict[str, Any] = Field(default_factory=dict)
 
 
@@ -176,6 +175,8 @@ class Individual:
     off_road_scale: float
     tlx_bias: float
     trust_propensity: float
+    age_years: float
+    driving_years: float
     eyes: EyeParams
     #: experience carried from trial to trial (the answer window it expects, s)
     experience: dict[str, float] = field(default_factory=dict)
@@ -203,4 +204,15 @@ class Individual:
             )
         }
         eyes = EyeParams.draw(load_eye_population(pop.eyes or None), seed)
-        return cls(population=population, seed=int(seed), eyes=eyes, **vals)
+        # demographics from their own stream: they change no other draw
+        demo = np.random.default_rng([int(seed), _INDIVIDUAL, 0xDE30])
+        age = round(pop.age_years.draw(demo))
+        years = min(max(0.0, age - 16.0), round(2 * pop.driving_years.draw(demo)) / 2)
+        return cls(
+            population=population,
+            seed=int(seed),
+            eyes=eyes,
+            age_years=float(age),
+            driving_years=float(years),
+            **vals,
+        )

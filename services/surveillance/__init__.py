@@ -14,4 +14,5 @@ def build(cfg: TrialConfig, argv: Sequence[str] = ()) -> Core:
     """The process table's factory (masc.runtime.service)."""
     from .core import SurveillanceCore
 
-    return SurveillanceCore(cfg)
+    # the task alone (its training phase) follows its schedule in time, not along the track
+    return SurveillanceCore(cfg, schedule_by="time" if cfg.task_only else "distance")

@@ -190,7 +190,7 @@ def test_tlx_rises_with_demand() -> None:
             0 <= s[f"tlx_{n}"] <= 100 and s[f"tlx_{n}"] % 5 == 0
             for n in ("mental", "physical", "temporal", "performance", "effort", "frustration")
         )
-        assert 0 <= s["workload_scale"] <= 10 and 1 <= s["trust_scale"] <= 7
+        assert 0 <= s["workload_scale"] <= 20 and 1 <= s["trust_scale"] <= 7
 
 
 def test_tlx_from_a_driven_trial_rises_with_pace() -> None:
