@@ -4,6 +4,9 @@
 # The eye sub-model's parameters live in config/workload.yaml, section `eyes`.
 
 driver:
+  # --- the start of a trial (spec section 1: the pedal is pressed once to start) ---
+  # Told to start, the participant presses the pedal after about a second (assumed).
+  pedal_delay_s: 1.0
   # --- perception of the driving display ---
   # Visual-motor latency of a driver's steering response: effective time delay of the crossover
   # model 0.1-0.3 s (McRuer & Jex 1967, IEEE Trans HFE 8:231; McRuer et al. 1977, Hum Factors

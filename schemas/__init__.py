@@ -10,7 +10,16 @@ from .surveillance import (
     SurveillanceScreen,
     SurveillanceSet,
 )
-from .system import ClockTick, ProcessInfo, ProcessStates, ServiceStatus, StepAck, TrialControl
+from .system import (
+    AttemptInfo,
+    ClockTick,
+    ProcessInfo,
+    ProcessStates,
+    RecorderReport,
+    ServiceStatus,
+    StepAck,
+    TrialControl,
+)
 from .topics import TOPICS, TopicSpec, topic
 from .trial import TrialConfig
 from .vehicle import VehicleEvent, VehicleState
@@ -21,6 +30,7 @@ __all__ = [
     "MAX_PAYLOAD_BYTES",
     "TOPICS",
     "ArbiterOutput",
+    "AttemptInfo",
     "AutonomyPlan",
     "ClockTick",
     "Consolidation",
@@ -30,6 +40,7 @@ __all__ = [
     "Message",
     "ProcessInfo",
     "ProcessStates",
+    "RecorderReport",
     "Rejected",
     "SeqCheck",
     "ServiceStatus",

@@ -19,7 +19,7 @@ STRICT = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, validate_d
 Prob = Annotated[float, Field(ge=0.0, le=1.0)]
 Workload = Annotated[float, Field(ge=0.0, le=100.0)]
 NonNeg = Annotated[float, Field(ge=0.0)]
-Seq = Annotated[int, Field(ge=0)]
+Seq = Annotated[int, Field(ge=0, le=2**63 - 1)]
 
 
 class Strict(BaseModel):
@@ -29,12 +29,20 @@ class Strict(BaseModel):
 class Header(Strict):
     """Envelope carried by every message."""
 
-    t_mono_ns: Annotated[int, Field(ge=0, description="publisher's monotonic clock at publish, ns")]
-    t_sim_s: Annotated[float, Field(ge=0.0, description="simulated trial time at publish, s")]
+    #: bounded so that every field fits the log's 64-bit times (a larger value is refused by the
+    #: decoder instead of failing the recorder)
+    t_mono_ns: Annotated[
+        int, Field(ge=0, le=2**63 - 1, description="publisher's monotonic clock at publish, ns")
+    ]
+    t_sim_s: Annotated[
+        float, Field(ge=0.0, le=1e9, description="simulated trial time at publish, s")
+    ]
     seq: Seq = Field(description="per-publisher, per-key sequence number, starts at 1")
     valid: bool = Field(description="publisher vouches for the content (inputs alive and valid)")
-    trial_id: Annotated[str, Field(max_length=64)]
-    source: Annotated[str, Field(max_length=64, description="publishing service name")]
+    trial_id: Annotated[str, Field(max_length=64, pattern=r"^[A-Za-z0-9_.-]{0,64}$")]
+    source: Annotated[
+        str, Field(max_length=64, pattern=r"^[a-z0-9_]{0,64}$", description="publishing service")
+    ]
 
 
 #: Placeholder header for messages built by pure cores; the bus shell stamps the real one.

@@ -7,6 +7,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from .base import Message, NonNeg, Strict
+from .trial import TrialConfig
 
 Name = Annotated[str, Field(max_length=64)]
 
@@ -52,9 +53,14 @@ class InputStatus(Strict):
 
 
 class ServiceStatus(Message):
-    """Health of one service (1 Hz): loop lag and its inputs' liveness."""
+    """Health of one service (1 Hz): loop lag and its inputs' liveness. Long-lived services
+    report between trials too (`state` idle, then ready once an attempt is prepared, running
+    while it runs); `header.trial_id` is the attempt they serve."""
 
     service: Name
+    #: the process-table name of the process (several processes may share a bus identity)
+    process: Name = ""
+    state: Literal["idle", "ready", "running"] = "running"
     period_s: NonNeg
     loops: Annotated[int, Field(ge=0)]
     lag_p50_ms: NonNeg
@@ -66,10 +72,60 @@ class ServiceStatus(Message):
     inputs: dict[Name, InputStatus]
 
 
-class TrialControl(Message):
-    """Experimenter or runner command for the trial in progress."""
+#: A relative folder under the recorder's data folder: ``logs/<participant>/<trial id>`` or a
+#: trial id, or "" (the data folder itself). No absolute paths, no "..".
+LogDir = Annotated[
+    str,
+    Field(
+        max_length=160,
+        pattern=r"^$|^(logs/sub-[0-9]{1,4}[a-z]{0,4}/)?[A-Za-z0-9_][A-Za-z0-9_.-]{0,63}$",
+    ),
+]
+Label = Annotated[str, Field(max_length=64, pattern=r"^[A-Za-z0-9_.:-]{0,64}$")]
 
-    command: Literal["start", "stop", "restart"]
+
+class AttemptInfo(Strict):
+    """What the recorder writes into an attempt's metadata (pseudonymous only)."""
+
+    study: Label = ""
+    condition: Label = ""
+    participant: Annotated[str, Field(max_length=16, pattern=r"^$|^sub-[0-9]{1,4}[a-z]{0,4}$")] = ""
+    phase: Literal["", "training", "trial"] = ""
+    position: Annotated[int, Field(ge=0, le=1000)] = 0
+    attempt: Annotated[int, Field(ge=0, le=1000)] = 0
+    log_dir: LogDir = ""
+
+
+class TrialControl(Message):
+    """Commands of the trial runner (the session's executor, `masc trial`) to the long-lived
+    services, repeated at 1 Hz while they hold:
+
+    - ``prepare``: build your core for this attempt (``config``) if you are one of
+      ``processes`` (empty: every process), report ``ready``;
+    - ``start``: run from the trial epoch ``t0_mono_ns`` (the runner host's monotonic clock);
+    - ``stop`` / ``restart`` / ``abort``: end the attempt now (zero torque, logs finished) and
+      go back to idle; the reason is logged. Only ``header.trial_id``'s attempt is concerned."""
+
+    command: Literal["prepare", "start", "stop", "restart", "abort"]
     reason: Annotated[str, Field(max_length=256)] = ""
     #: with `start` in real time: the monotonic epoch (ns) of trial time 0 on the runner's host
-    t0_mono_ns: Annotated[int, Field(ge=0)] = 0
+    t0_mono_ns: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
+    config: TrialConfig | None = None
+    #: process-table names that take part (empty: all)
+    processes: Annotated[list[Name], Field(max_length=64)] = Field(default_factory=list)
+    attempt: AttemptInfo = AttemptInfo()
+
+
+MetricValue = float | int | bool | str | None
+
+
+class RecorderReport(Message):
+    """The recorder's account of one attempt's log (when it starts and when it is finished)."""
+
+    state: Literal["recording", "finished", "failed"]
+    log_dir: LogDir
+    messages: Annotated[int, Field(ge=0)]
+    #: messages refused or dropped, by reason (invalid, other-trial, overflow, write-error ...)
+    refused: dict[Name, Annotated[int, Field(ge=0)]] = Field(default_factory=dict)
+    metrics: dict[Name, MetricValue] = Field(default_factory=dict)
+    error: Annotated[str, Field(max_length=512)] = ""

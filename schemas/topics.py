@@ -18,7 +18,14 @@ from .surveillance import (
     SurveillanceScreen,
     SurveillanceSet,
 )
-from .system import ClockTick, ProcessStates, ServiceStatus, StepAck, TrialControl
+from .system import (
+    ClockTick,
+    ProcessStates,
+    RecorderReport,
+    ServiceStatus,
+    StepAck,
+    TrialControl,
+)
 from .vehicle import VehicleEvent, VehicleState
 from .wheel import HumanTorque, WheelCommand, WheelState
 from .workload import EyeTrackerStatus, GazeSample, WorkloadEstimate
@@ -68,9 +75,10 @@ TOPICS: dict[str, TopicSpec] = {
         _T("surveillance/outcome", SurveillanceOutcome, 0.0, True, ("surveillance",)),
         _T("sim/clock", ClockTick, 0.0, False, ("clock",)),
         _T("sim/ack", StepAck, 0.0, False, ("*",)),
-        _T("system/processes", ProcessStates, 1.0, True, ("launcher",)),
+        _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner")),
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
+        _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
     ]
 }
 

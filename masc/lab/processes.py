@@ -51,6 +51,13 @@ PROCESSES: tuple[ProcessEntry, ...] = (
     P("workload", "services.workload", run_if=drives, roles=("eye",), doc="workload w, e"),
     P("surveillance", "services.surveillance", run_if=task_runs, doc="secondary task"),
     P(
+        "recorder",
+        "masc.lab.recorder",
+        kind="program",
+        realtime_only=True,
+        doc="every logged topic of each attempt to its MCAP log, metrics.json at its end",
+    ),
+    P(
         "surveillance_page",
         "services.surveillance.bus_page",
         kind="program",

@@ -26,10 +26,8 @@ from schemas import (
     TOPICS,
     ClockTick,
     Message,
-    ProcessStates,
     StepAck,
     TrialConfig,
-    TrialControl,
     VehicleEvent,
     unstamped,
 )
@@ -209,70 +207,49 @@ def run_realtime(
     profile: str = "all-in-one",
     port: int | None = None,
     start_delay_s: float = 1.0,
-    on_tick: Callable[[Launcher, float], None] | None = None,
+    on_tick: Callable[[Launcher | None, float], None] | None = None,
     process_args: dict[str, list[str]] | None = None,
 ) -> TrialResult:
-    """Real-time trial. `on_tick(launcher, t_sim)` lets tests inject faults (kill a service)."""
+    """Real-time trial: a supervisor (this process) starts the router and every process the
+    trial needs (the recorder writing DIR/trial.mcap and DIR/metrics.json among them), and the
+    real-time executor runs one attempt over the bus, as it runs every attempt of a session.
+    `on_tick(launcher, t_sim)` lets tests inject faults (kill a service)."""
+    from masc.lab.realtime import RealtimeExecutor
+
     out.mkdir(parents=True, exist_ok=True)
     port = port or free_port()
     cfg = cfg.model_copy(update={"mode": "realtime", "t0_mono_ns": 0})
-    launcher = Launcher(load_profile(profile), PROCESSES, cfg, out, "realtime", port, process_args)
-    names = launcher.core_names
+    args = {"recorder": ["--data", str(out)], **(process_args or {})}
+    prof = load_profile(profile)
+    launcher = Launcher(prof, PROCESSES, cfg, out, "realtime", port, args)
     launcher.start()
-    stopped = "max_time"
-    t = 0.0
     try:
         with open_session(launcher.bus_args) as session:
-            bus = Bus(session, "launcher", cfg.trial_id)
-            rec = bus.inbox(LOGGED)
-            # every service present -> announce the trial epoch a little ahead (and repeat it at
-            # 1 Hz so that a restarted service rejoins the same clock)
-            _wait_alive(bus, names, 120.0, launcher)
-            t0_ns = time.monotonic_ns() + int(start_delay_s * 1e9)
-            start = TrialControl(header=unstamped(), command="start", t0_mono_ns=t0_ns)
-            t_wall0 = time.perf_counter()
-            next_states = 0.0
-            next_start = 0.0
-            with _writer(cfg, out) as log:
-                while True:
-                    t = (time.monotonic_ns() - t0_ns) / 1e9
-                    if t >= next_start - start_delay_s:
-                        next_start = max(t, 0.0) + 1.0
-                        bus.publish("trial/control", start, max(0.0, t))
-                    states = launcher.poll()
-                    if t >= next_states:
-                        next_states = t + 1.0
-                        bus.publish(
-                            "system/processes",
-                            ProcessStates(
-                                header=unstamped(), profile=launcher.profile.name, processes=states
-                            ),
-                            max(0.0, t),
-                        )
-                    end = False
-                    for r in rec.poll():
-                        t_log = max(0, r.t_recv_mono_ns - t0_ns)
-                        log.write(r.key, r.msg, t_log)
-                        if isinstance(r.msg, VehicleEvent) and r.msg.kind in END_EVENTS:
-                            end = True
-                    if on_tick is not None:
-                        on_tick(launcher, t)
-                    if end:
-                        stopped = "vehicle"
-                        time.sleep(0.2)
-                        for r in rec.poll():
-                            log.write(r.key, r.msg, max(0, r.t_recv_mono_ns - t0_ns))
-                        break
-                    if t >= cfg.max_time_s:
-                        break
-                    if progress is not None:
-                        progress(max(0.0, t))
-                    time.sleep(0.01)
+            bus = Bus(session, "runner", cfg.trial_id)
+            ex = RealtimeExecutor(
+                bus,
+                prof,
+                PROCESSES,
+                out,
+                start_on="auto",
+                start_delay_s=start_delay_s,
+                ready_timeout_s=120.0,
+                supervisor=launcher,
+                on_tick=on_tick,
+                progress=progress,
+            )
+            res = ex.run(cfg, stop_on_hit=False)
             bus.close()
-            wall = time.perf_counter() - t_wall0
     finally:
         launcher.stop()
-    return _finish(out, cfg, wall, max(0.0, t), stopped)
+    if res.ended_by == "not-ready":
+        raise RuntimeError(f"{res.reason}; see {launcher.logs}")
+    metrics = res.outcome.metrics
+    if not metrics:
+        metrics = compute_metrics(out / "trial.mcap")
+        (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
+    stopped = "vehicle" if res.ended_by in END_EVENTS else res.ended_by
+    return TrialResult(out, metrics, res.wall_s, res.sim_s, stopped)
 
 
 def run_trial(

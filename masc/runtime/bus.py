@@ -108,14 +108,16 @@ class Publisher:
         self.seq = 0
         self._pub = bus.session.declare_publisher(f"{bus.namespace}/{key}")
 
-    def put(self, msg: Message, t_sim_s: float) -> int:
+    def put(self, msg: Message, t_sim_s: float, trial_id: str | None = None) -> int:
+        """Stamp and send; `trial_id` overrides the bus's current trial (a long-lived service
+        reports on an attempt it is prepared for while it still runs between attempts)."""
         self.seq += 1
         stamp(
             msg,
             seq=self.seq,
             t_sim_s=t_sim_s,
             t_mono_ns=time.monotonic_ns(),
-            trial_id=self.bus.trial_id,
+            trial_id=self.bus.trial_id if trial_id is None else trial_id,
             source=self.bus.service,
         )
         self._pub.put(encode(msg))
@@ -136,15 +138,21 @@ class Inbox:
     """Subscription to several keys. The Zenoh callback only appends (key, bytes, t) to a bounded
     deque; `poll()` decodes, validates, checks sequence numbers and returns accepted messages."""
 
-    def __init__(self, bus: Bus, keys: Iterable[str], maxlen: int = 4096) -> None:
+    def __init__(
+        self, bus: Bus, keys: Iterable[str], maxlen: int = 4096, any_trial: bool = False
+    ) -> None:
+        """`any_trial`: accept messages of every trial (control and recording), not only those
+        of the bus's current trial id."""
         self.bus = bus
         self.keys = list(keys)
+        self.any_trial = any_trial
         self._raw: collections.deque[tuple[str, bytes, int]] = collections.deque(maxlen=maxlen)
         self.rejected: dict[str, int] = collections.Counter()
         self.reasons: dict[tuple[str, str], int] = collections.Counter()
         self.seqs = SeqCheck()
         self.last_seq: dict[str, int] = {}
         self.restarts: dict[str, int] = {}  # incarnations seen per source (first one counts 1)
+        self.dropped = 0  # raw samples the bounded queue let go when it overflowed
         self.arrived = threading.Event()
         self._subs = []
         prefix = f"{bus.namespace}/"
@@ -153,6 +161,8 @@ class Inbox:
                 raise KeyError(f"unknown topic {key!r}")
 
             def cb(sample: zenoh.Sample, _key: str = key) -> None:
+                if len(self._raw) == self._raw.maxlen:
+                    self.dropped += 1
                 self._raw.append((_key, sample.payload.to_bytes(), time.monotonic_ns()))
                 self.arrived.set()
 
@@ -163,7 +173,7 @@ class Inbox:
 
         def on_alive(sample: zenoh.Sample) -> None:
             if sample.kind == zenoh.SampleKind.PUT:
-                name = str(sample.key_expr)[len(alive_prefix) :]
+                name = str(sample.key_expr)[len(alive_prefix) :].partition("/")[0]
                 self._raw.append((_ALIVE, name.encode(), time.monotonic_ns()))
 
         self._subs.append(
@@ -185,7 +195,8 @@ class Inbox:
                 continue
             try:
                 msg = decode(TOPICS[key], payload)
-                if msg.header.trial_id != self.bus.trial_id and self.bus.trial_id:
+                trial = self.bus.trial_id
+                if trial and not self.any_trial and msg.header.trial_id != trial:
                     raise Rejected("invalid", f"trial {msg.header.trial_id!r}")
                 self.seqs.check(key, msg)
             except Rejected as exc:
@@ -221,25 +232,40 @@ class Bus:
             self._pubs[key] = Publisher(self, key)
         return self._pubs[key]
 
-    def publish(self, key: str, msg: Message, t_sim_s: float) -> int:
-        return self.publisher(key).put(msg, t_sim_s)
+    def publish(self, key: str, msg: Message, t_sim_s: float, trial_id: str | None = None) -> int:
+        return self.publisher(key).put(msg, t_sim_s, trial_id)
 
-    def inbox(self, keys: Iterable[str], maxlen: int = 4096) -> Inbox:
-        return Inbox(self, keys, maxlen)
+    def inbox(self, keys: Iterable[str], maxlen: int = 4096, any_trial: bool = False) -> Inbox:
+        return Inbox(self, keys, maxlen, any_trial)
 
-    def declare_alive(self) -> None:
-        """Liveliness token `<ns>/alive/<service>`: presence, not a watchdog."""
+    def declare_alive(self, process: str | None = None) -> None:
+        """Liveliness token `<ns>/alive/<service>/<process>` (process: the process-table name,
+        by default the service's): presence, not a watchdog. A new token of a service resets
+        the sequence bookkeeping of its messages in every inbox (a restarted publisher counts
+        from 1 again)."""
+        self.undeclare_alive()
         self._token = self.session.liveliness().declare_token(
-            f"{self.namespace}/alive/{self.service}"
+            f"{self.namespace}/alive/{self.service}/{process or self.service}"
         )
 
-    def watch_alive(self, callback: Callable[[str, bool], None]) -> zenoh.Subscriber:
-        """Call callback(service, present) on liveliness changes (history included)."""
+    def undeclare_alive(self) -> None:
+        if self._token is not None:
+            with contextlib.suppress(Exception):
+                self._token.undeclare()
+            self._token = None
+
+    def watch_alive(
+        self, callback: Callable[[str, bool], None], processes: bool = False
+    ) -> zenoh.Subscriber:
+        """Call callback(service, present) on liveliness changes (history included); with
+        `processes`, callback(process-table name, present)."""
         prefix = f"{self.namespace}/alive/"
 
         def cb(sample: zenoh.Sample) -> None:
-            name = str(sample.key_expr)[len(prefix) :]
-            callback(name, sample.kind == zenoh.SampleKind.PUT)
+            service, _, process = str(sample.key_expr)[len(prefix) :].partition("/")
+            callback(
+                process or service if processes else service, sample.kind == zenoh.SampleKind.PUT
+            )
 
         return self.session.liveliness().declare_subscriber(prefix + "**", cb, history=True)
 
@@ -247,9 +273,7 @@ class Bus:
         return {k: p.seq for k, p in self._pubs.items()}
 
     def close(self) -> None:
-        if self._token is not None:
-            with contextlib.suppress(Exception):
-                self._token.undeclare()
+        self.undeclare_alive()
         for p in self._pubs.values():
             with contextlib.suppress(Exception):
                 p.undeclare()

@@ -115,6 +115,11 @@ class Core(ABC):
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         """Advance to time t_s using the inputs; return messages to publish."""
 
+    def standby(self, t_s: float) -> list[Output]:
+        """Messages to publish while the attempt is prepared and waits for its start (`t_s` from
+        the preparation): the simulated participant presses the pedal that starts a trial."""
+        return []
+
     def shutdown(self, t_s: float) -> list[Output]:
         """Messages to publish when the service stops (e.g. zero torque)."""
         return []

@@ -58,7 +58,9 @@ class Proc:
 
 
 class Launcher:
-    """Starts this host's share of a profile for a trial of `cfg`.
+    """Starts this host's share of a profile: the processes a trial of `cfg` needs, or with
+    `cfg=None` every process the host's roles may need (long-lived for a session: each attempt's
+    configuration reaches them over the bus).
 
     `table` is the process table; `host` the profile host this launcher stands for (None: the
     whole profile on this machine); `process_args` extra flags per process name (tests: ports).
@@ -68,7 +70,7 @@ class Launcher:
         self,
         profile: Profile,
         table: Sequence[ProcessEntry],
-        cfg: TrialConfig,
+        cfg: TrialConfig | None,
         workdir: Path,
         run_mode: str = "realtime",
         port: int | None = None,
@@ -85,7 +87,11 @@ class Launcher:
         listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
         self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints))
-        self.entries = profile.select(self.table, cfg, host)
+        self.entries = [
+            e
+            for e in profile.select(self.table, cfg, host)
+            if run_mode == "realtime" or not e.realtime_only
+        ]
         self.procs: list[Proc] = []
         self.router: Proc | None = None
         self.logs = self.workdir / "logs"
@@ -100,7 +106,8 @@ class Launcher:
 
     def argv(self, e: ProcessEntry) -> list[str]:
         extra = [*self.profile.override(e.name).args, *self.process_args.get(e.name, [])]
-        common = ["--trial-config", str(self.cfg_path), *self.bus_args.argv()]
+        cfg = ["--trial-config", str(self.cfg_path)] if self.cfg is not None else []
+        common = [*cfg, *self.bus_args.argv()]
         if e.kind == "program":
             return [sys.executable, "-m", e.module, *common, *extra]
         return [
@@ -108,6 +115,10 @@ class Launcher:
             "-m",
             "masc.runtime.service",
             e.module,
+            "--name",
+            e.name,
+            "--identity",
+            e.bus_name,
             "--run",
             self.run_mode,
             *common,
@@ -116,7 +127,8 @@ class Launcher:
 
     def start(self) -> None:
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
+        if self.cfg is not None:
+            self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
         router = self.profile.router
         if router is not None and (self.host is None or router.host == self.host):
             argv = [sys.executable, "-m", "masc.runtime.router"]

@@ -140,13 +140,17 @@ class TrialLogWriter:
     ) -> None:
         """``compressed=True`` writes zstd-compressed chunks of at most COMPRESSED_CHUNK_BYTES
         (about 10x smaller; a crash loses the open chunk): for in-process and in-silico runs,
-        which can be re-run deterministically. Live trials keep the unchunked crash-safe form."""
+        which can be re-run deterministically. Live trials keep the unchunked crash-safe form.
+        ``fsync=True`` pushes the file to disk at every flush and at the end.
+
+        The file is created exclusively: an existing log is never overwritten
+        (FileExistsError)."""
         check_metadata(metadata)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._flush_interval_ns = int(flush_interval_ns)
         self._fsync = fsync
-        self._stream: IO[bytes] = open(self.path, "wb")  # noqa: SIM115 - closed in close()
+        self._stream: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - closed in close()
         if compressed:
             self._writer = Writer(
                 self._stream,
@@ -229,15 +233,16 @@ class TrialLogWriter:
         if self._fsync:
             os.fsync(self._stream.fileno())
 
-    def close(self) -> None:
-        """Finish the file (summary, footer, closing magic) and close it; idempotent."""
+    def close(self, fsync: bool | None = None) -> None:
+        """Finish the file (summary, footer, closing magic) and close it; idempotent.
+        ``fsync=True`` pushes it to disk whatever the writer was opened with."""
         if self._closed:
             return
         self._closed = True
         try:
             self._writer.finish()
             self._stream.flush()
-            if self._fsync:
+            if self._fsync if fsync is None else fsync:
                 os.fsync(self._stream.fileno())
         finally:
             self._stream.close()

@@ -50,6 +50,8 @@ class ProcessEntry:
     #: whether the process takes part in a trial of this configuration
     run_if: Callable[[TrialConfig], bool] = always
     roles: tuple[Role, ...] = ("sim",)
+    #: not in lockstep runs (where the clock process records the trial itself)
+    realtime_only: bool = False
     doc: str = ""
 
     @property
@@ -124,14 +126,14 @@ class Profile(_P):
             )
 
     def select(
-        self, table: Sequence[ProcessEntry], cfg: TrialConfig, host: str | None = None
+        self, table: Sequence[ProcessEntry], cfg: TrialConfig | None, host: str | None = None
     ) -> list[ProcessEntry]:
-        """The table's processes this host runs for a trial of `cfg`."""
+        """The table's processes this host runs: for a trial of `cfg`, or (None) every process
+        its roles may need, long-lived for a whole session."""
         self.check_names(table)
         roles = self.roles_of(host)
-        return [
-            e for e in active(table, cfg) if set(e.roles) & roles and self.override(e.name).enabled
-        ]
+        entries = active(table, cfg) if cfg is not None else list(table)
+        return [e for e in entries if set(e.roles) & roles and self.override(e.name).enabled]
 
 
 def load_profile(name_or_path: str | Path) -> Profile:

@@ -1,10 +1,14 @@
 """Entry point of one core process, the generic shell of the process table:
 
-    python -m masc.runtime.service MODULE --trial-config FILE [--run realtime|lockstep]
-                                   [bus flags] [flags of the core's own build()]
+    python -m masc.runtime.service MODULE --name NAME [--run realtime|lockstep]
+                                   [--trial-config FILE] [bus flags] [flags of build()]
 
-MODULE defines ``build(cfg, argv) -> Core`` (a service's core module, e.g.
-``services.arbiter.core``); flags this entry does not know are handed to that ``build``.
+MODULE defines ``build(cfg, argv) -> Core`` (a service's package, e.g. ``services.arbiter``);
+flags this entry does not know are handed to that ``build``. In real time the process is
+long-lived (``masc.runtime.shell.serve``): each attempt's configuration comes with the runner's
+``trial/control`` prepare command. A module that sets ``RUNS_BETWEEN_TRIALS = True`` also runs a
+core between attempts (the wheel gateway: the wheel is read all the time). In lockstep the
+process serves the one trial of ``--trial-config``.
 """
 
 from __future__ import annotations
@@ -18,7 +22,7 @@ from typing import Protocol
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from masc.runtime.core import Core
-from masc.runtime.shell import StopFlag, run_lockstep, run_realtime
+from masc.runtime.shell import StopFlag, run_lockstep, serve
 from schemas import TrialConfig
 
 
@@ -38,22 +42,35 @@ def factory(module: str) -> CoreFactory:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="masc-service")
     ap.add_argument("module", help="core module with build(cfg, argv), e.g. services.arbiter.core")
-    ap.add_argument("--trial-config", required=True, help="TrialConfig JSON file")
+    ap.add_argument("--name", default=None, help="process-table name (default: the module's)")
+    ap.add_argument("--identity", default=None, help="bus identity (default: the name)")
+    ap.add_argument("--trial-config", default=None, help="TrialConfig JSON file")
     ap.add_argument("--run", choices=["realtime", "lockstep"], default="realtime")
     add_bus_args(ap)
     a, rest = ap.parse_known_args(argv)
-    cfg = TrialConfig.model_validate_json(Path(a.trial_config).read_text())
+    cfg = (
+        TrialConfig.model_validate_json(Path(a.trial_config).read_text())
+        if a.trial_config
+        else None
+    )
     stop = StopFlag()
     stop.install()
-    core = factory(a.module)(cfg, rest)
+    build = factory(a.module)
+    name = a.name or a.module.rsplit(".", 1)[-1]
     bus_args = BusArgs.from_namespace(a)
     with open_session(bus_args) as session:
+        if a.run == "realtime":
+            between = None
+            if getattr(importlib.import_module(a.module), "RUNS_BETWEEN_TRIALS", False):
+                between = cfg or TrialConfig(trial_id="between")
+            serve(build, rest, session, bus_args.namespace, name, stop, between, a.identity)
+            return 0
+        if cfg is None:
+            ap.error("--run lockstep needs --trial-config")
+        core = build(cfg, rest)
         bus = Bus(session, core.name, cfg.trial_id, bus_args.namespace)
         try:
-            if a.run == "realtime":
-                run_realtime(core, bus, cfg.t0_mono_ns, stop)
-            else:
-                run_lockstep(core, bus, stop)
+            run_lockstep(core, bus, stop)
         finally:
             bus.close()
     return 0

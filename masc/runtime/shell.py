@@ -12,16 +12,20 @@ rules, so both give the same results for a seed.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import signal
 import threading
 import time
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+
+import zenoh
 
 from masc.runtime.bus import Bus, Received
 from masc.runtime.core import Core, Inputs
 from masc.runtime.ratekeeper import RateKeeper
-from schemas import TOPICS, ClockTick, ServiceStatus, StepAck, unstamped
+from schemas import TOPICS, ClockTick, ServiceStatus, StepAck, TrialConfig, TrialControl, unstamped
 from schemas.system import InputStatus
 
 BASE_DT_S = 0.01  # lockstep/in-process tick: 100 Hz, the fastest service period
@@ -52,13 +56,14 @@ def stride_of(core: Core, dt: float = BASE_DT_S) -> int:
 
 
 def status_message(
-    core: Core,
-    bus: Bus,
-    inp: Inputs,
+    core: Core | None,
+    inp: Inputs | None,
     keeper: RateKeeper | None,
     t: float,
     rejected: dict[str, int],
     gaps: dict[str, int],
+    process: str = "",
+    state: str = "running",
 ) -> ServiceStatus:
     st = (
         keeper.stats()
@@ -72,7 +77,7 @@ def status_message(
         }
     )
     inputs = {}
-    for k, tr in inp.trackers.items():
+    for k, tr in inp.trackers.items() if inp is not None else ():
         age = tr.age(t)
         inputs[k] = InputStatus(
             alive=tr.alive(t),
@@ -83,8 +88,10 @@ def status_message(
         )
     return ServiceStatus(
         header=unstamped(),
-        service=core.name,
-        period_s=core.period_s,
+        service=core.name if core is not None else process,
+        process=process or (core.name if core is not None else ""),
+        state=state,  # type: ignore[arg-type]
+        period_s=core.period_s if core is not None else 0.0,
         loops=int(st["loops"]),
         lag_p50_ms=st["lag_p50_ms"],
         lag_p99_ms=st["lag_p99_ms"],
@@ -100,37 +107,40 @@ def status_message(
 class ShellResult:
     loops: int
     lag: dict[str, float]
+    ended_by: str = "stop"
 
 
 def run_realtime(
-    core: Core, bus: Bus, t0_mono_ns: int, stop: StopFlag, max_time_s: float | None = None
+    core: Core,
+    bus: Bus,
+    t0_mono_ns: int,
+    stop: StopFlag,
+    max_time_s: float | None = None,
+    end: Callable[[], str | None] | None = None,
+    process: str = "",
+    status_bus: Bus | None = None,
 ) -> ShellResult:
-    """Real-time loop. With `t0_mono_ns == 0` the epoch comes from the runner's start command."""
+    """Real-time loop of one core from the trial epoch `t0_mono_ns` (this host's monotonic
+    clock) until the process stops, `max_time_s`, or `end()` returns a reason. Inputs are the
+    samples received since the last loop; `system/status` is published at 1 Hz (on
+    `status_bus` when given: the process's own identity)."""
     inp = Inputs(core.inputs, core.deadlines)
     inbox = bus.inbox(core.inputs) if core.inputs else None
     for key in core.outputs:
         bus.publisher(key)
-    if t0_mono_ns == 0:
-        ctl = bus.inbox(("trial/control",))
-        bus.declare_alive()
-        t0_mono_ns = 0
-        while not stop.set and t0_mono_ns == 0:
-            for r in ctl.poll():
-                if r.msg.command == "start" and r.msg.t0_mono_ns > 0:  # type: ignore[attr-defined]
-                    t0_mono_ns = int(r.msg.t0_mono_ns)  # type: ignore[attr-defined]
-            ctl.arrived.wait(0.05)
-        ctl.undeclare()
-        if stop.set:
-            return ShellResult(0, {})
-    else:
-        bus.declare_alive()
+    sbus = status_bus or bus
 
     def now() -> float:
         return (time.monotonic_ns() - t0_mono_ns) / 1e9
 
-    # wait for the trial epoch (the launcher sets it a little in the future)
+    ended_by = "stop"
+    # wait for the trial epoch (the runner sets it a little in the future)
     while not stop.set and now() < 0:
-        time.sleep(min(0.05, -now()))
+        if end is not None and (why := end()) is not None:
+            if inbox is not None:
+                inbox.undeclare()
+            return ShellResult(0, {}, why)
+        time.sleep(min(0.02, -now()))
     keeper = RateKeeper(core.period_s)
     next_status = 0.0
     t = max(0.0, now())
@@ -147,10 +157,13 @@ def run_realtime(
                 next_status = t + STATUS_PERIOD_S
                 rej = dict(inbox.rejected) if inbox else {}
                 gaps = dict(inbox.seqs.gaps) if inbox else {}
-                bus.publish(
-                    "system/status", status_message(core, bus, inp, keeper, t, rej, gaps), t
-                )
+                status = status_message(core, inp, keeper, t, rej, gaps, process)
+                sbus.publish("system/status", status, t, trial_id=bus.trial_id)
             if max_time_s is not None and t >= max_time_s:
+                ended_by = "max_time"
+                break
+            if end is not None and (why := end()) is not None:
+                ended_by = why
                 break
             keeper.keep_time()
     finally:
@@ -159,7 +172,195 @@ def run_realtime(
                 bus.publish(key, msg, t)
         if inbox is not None:
             inbox.undeclare()
-    return ShellResult(keeper.loops, keeper.stats())
+    return ShellResult(keeper.loops, keeper.stats(), ended_by)
+
+
+Factory = Callable[[TrialConfig, Sequence[str]], Core]
+
+
+class _Attempts:
+    """A long-lived service's view of the runner's `trial/control` commands: the attempt it is
+    prepared for (its core built), the start that runs it, the end of it."""
+
+    def __init__(
+        self,
+        factory: Factory,
+        argv: Sequence[str],
+        session: zenoh.Session,
+        ns: str,
+        name: str,
+        identity: str,
+    ) -> None:
+        self.factory, self.argv, self.session, self.ns, self.name = factory, argv, session, ns, name
+        # one Bus per identity for the life of the process: its publishers' sequence numbers
+        # run on from attempt to attempt (a second publisher of the same key and source would
+        # start again at 1 and its messages be refused as old)
+        self.buses: dict[str, Bus] = {}
+        self.ctl_bus = self.bus(name)
+        self.inbox = self.ctl_bus.inbox(("trial/control",), any_trial=True)
+        # presence for the life of the process, under the identity its cores publish as
+        self.presence = self.bus(identity)
+        self.presence.declare_alive(name)
+        self.pending: list[TrialControl] = []
+        # an attempt that ended stays ended: late repeats of its commands are ignored
+        self.finished: collections.OrderedDict[str, None] = collections.OrderedDict()
+        self.prepared: tuple[str, Core, Bus] | None = None
+        self.prepared_at = 0.0
+        self.start: TrialControl | None = None
+        self.next_status = 0.0
+
+    def bus(self, identity: str, trial: str | None = None) -> Bus:
+        """The process's Bus for `identity`; `trial` sets the attempt its data belongs to."""
+        b = self.buses.get(identity)
+        if b is None:
+            b = self.buses[identity] = Bus(self.session, identity, "", self.ns)
+        if trial is not None:
+            b.trial_id = trial
+        return b
+
+    def pull(self) -> None:
+        for r in self.inbox.poll():
+            msg = r.msg
+            if isinstance(msg, TrialControl) and msg.header.trial_id not in self.finished:
+                self.pending.append(msg)
+
+    def take(self, trial: str | None, commands: tuple[str, ...]) -> TrialControl | None:
+        self.pull()
+        for i, m in enumerate(self.pending):
+            if m.command in commands and (trial is None or m.header.trial_id == trial):
+                del self.pending[i]
+                return m
+        return None
+
+    def finish(self, trial: str) -> None:
+        self.finished[trial] = None
+        while len(self.finished) > 64:
+            self.finished.popitem(last=False)
+        self.pending[:] = [m for m in self.pending if m.header.trial_id != trial]
+
+    def _drop_prepared(self) -> None:
+        if self.prepared is not None:
+            trial, core, bus = self.prepared
+            for key, msg in core.shutdown(0.0):
+                with contextlib.suppress(Exception):
+                    bus.publish(key, msg, 0.0, trial_id=trial)
+            self.finish(trial)
+            self.prepared = None
+
+    def step(self, state: str) -> bool:
+        """Handle what arrived while not running an attempt; True once the prepared attempt's
+        start is here (self.start)."""
+        # a prepare builds the attempt's core; so does a start of an attempt this process has
+        # not seen prepared (it was restarted while the attempt ran: it rejoins the epoch)
+        while (prep := self.take(None, ("prepare", "start"))) is not None:
+            trial = prep.header.trial_id
+            if self.prepared is not None and self.prepared[0] == trial:
+                if prep.command == "start":
+                    self.pending.insert(0, prep)
+                    break
+                continue  # a repeat
+            if not (not prep.processes or self.name in prep.processes) or prep.config is None:
+                self.finish(trial)
+                continue
+            self._drop_prepared()
+            core = self.factory(prep.config, self.argv)
+            self.prepared = (trial, core, self.bus(core.name))
+            self.prepared_at = time.monotonic()
+            self.next_status = 0.0
+            if prep.command == "start":
+                self.pending.insert(0, prep)
+                break
+        if self.prepared is not None:
+            trial, core, bus = self.prepared
+            if self.take(trial, ("stop", "restart", "abort")) is not None:
+                self._drop_prepared()
+            else:
+                self.start = self.take(trial, ("start",))
+                if self.start is not None:
+                    return True
+                t = time.monotonic() - self.prepared_at
+                for key, msg in core.standby(t):
+                    bus.publish(key, msg, 0.0, trial_id=trial)
+        now = time.monotonic()
+        if now >= self.next_status:
+            self.next_status = now + STATUS_PERIOD_S
+            ready = self.prepared[1] if self.prepared is not None else None
+            trial = self.prepared[0] if self.prepared is not None else ""
+            st = status_message(
+                ready, None, None, 0.0, {}, {}, self.name, "ready" if ready else state
+            )
+            self.ctl_bus.publish("system/status", st, 0.0, trial_id=trial)
+        return False
+
+    def end_of(self, trial: str) -> Callable[[], str | None]:
+        """The end condition of the attempt under way."""
+
+        def end() -> str | None:
+            m = self.take(trial, ("stop", "restart", "abort"))
+            if m is not None:
+                return m.command
+            newer = self.take(None, ("prepare",))
+            if newer is not None:
+                self.pending.insert(0, newer)
+                if newer.header.trial_id != trial:
+                    return "superseded"
+            return None
+
+        return end
+
+    def close(self) -> None:
+        self._drop_prepared()
+        self.inbox.undeclare()
+        for b in self.buses.values():
+            b.close()
+
+
+def serve(
+    factory: Factory,
+    argv: Sequence[str],
+    session: zenoh.Session,
+    namespace: str,
+    process: str,
+    stop: StopFlag,
+    between: TrialConfig | None = None,
+    identity: str | None = None,
+) -> None:
+    """A long-lived service: idle between attempts, a fresh core for each attempt it takes part
+    in (`trial/control` prepare with the attempt's configuration; it reports `ready`), run from
+    the attempt's epoch (start) until the runner ends it (stop, restart, abort), a newer
+    attempt is prepared, or the process stops. Nothing is started per trial, so the next
+    attempt starts within a second of the runner's command.
+
+    `between`: a configuration to run a core with between attempts, until the prepared
+    attempt's start (the wheel gateway keeps reading the wheel: the pedal that starts a trial,
+    the set-up checks)."""
+    att = _Attempts(factory, argv, session, namespace, process, identity or process)
+    try:
+        while not stop.set:
+            # between attempts, or prepared and waiting for the start
+            if between is not None:
+                idle = factory(between, argv)
+
+                def until_start() -> str | None:
+                    return "start" if att.step("idle") else None
+
+                run_realtime(idle, att.bus(idle.name, ""), time.monotonic_ns(), stop,
+                             end=until_start, process=process, status_bus=att.ctl_bus)  # fmt: skip
+            else:
+                while not stop.set and not att.step("idle"):
+                    att.inbox.arrived.wait(0.02)
+            if stop.set or att.prepared is None or att.start is None:
+                continue
+            trial, core, _ = att.prepared
+            start, att.start, att.prepared = att.start, None, None
+            try:
+                run_realtime(core, att.bus(core.name, trial), start.t0_mono_ns, stop,
+                             end=att.end_of(trial), process=process,
+                             status_bus=att.ctl_bus)  # fmt: skip
+            finally:
+                att.finish(trial)
+    finally:
+        att.close()
 
 
 def run_lockstep(core: Core, bus: Bus, stop: StopFlag, dt: float = BASE_DT_S) -> ShellResult:
@@ -228,4 +429,12 @@ def run_lockstep(core: Core, bus: Bus, stop: StopFlag, dt: float = BASE_DT_S) ->
     return ShellResult(loops, {})
 
 
-__all__ = ["BASE_DT_S", "TOPICS", "ShellResult", "StopFlag", "run_lockstep", "run_realtime"]
+__all__ = [
+    "BASE_DT_S",
+    "TOPICS",
+    "ShellResult",
+    "StopFlag",
+    "run_lockstep",
+    "run_realtime",
+    "serve",
+]

@@ -250,6 +250,16 @@ class ParticipantCore(Core):
             out.append(("eyes/gaze", GazeSample.from_data(g, device="model")))
         return out
 
+    def standby(self, t_s: float) -> list[Output]:
+        """Waiting at the start: hands on the wheel, the pedal pressed after a moment."""
+        pedal = 1.0 if t_s >= self.p.driver.pedal_delay_s else 0.0
+        return [
+            (
+                "driver/torque",
+                HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=True, pedal=pedal),
+            )
+        ]
+
     def shutdown(self, t_s: float) -> list[Output]:
         return [("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=False))]
 

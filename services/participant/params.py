@@ -14,6 +14,7 @@ from services.participant.eyes import EyeParams, NormalDist, load_eye_population
 
 
 class DriverModelParams(Params):
+    pedal_delay_s: NonNeg
     perception_delay_s: NonNeg
     perception_delay_load_s: NonNeg
     near_point_m: Pos

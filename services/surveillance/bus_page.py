@@ -2,7 +2,10 @@
 off another host). It subscribes to `surveillance/set`, serves the page on loopback (or the
 configured address), and publishes the keyboard answers on `surveillance/response`.
 
-    python -m services.surveillance.bus_page --trial-config FILE --connect tcp/127.0.0.1:7447
+    python -m services.surveillance.bus_page [--trial-config FILE] --connect tcp/127.0.0.1:7447
+
+Long-lived like every real-time process: each attempt's configuration (the seed of its image
+sets) and epoch come with the runner's `trial/control` prepare and start.
 """
 
 from __future__ import annotations
@@ -25,18 +28,22 @@ SERVICE = "surveillance_page"
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="masc-surveillance-page")
-    ap.add_argument("--trial-config", required=True)
+    ap.add_argument("--trial-config", default=None, help="a first trial's configuration")
     ap.add_argument("--host", default=None, help="page address (default: config page.host)")
     ap.add_argument("--port", type=int, default=None, help="page port (default: config page.port)")
     add_bus_args(ap)
     a = ap.parse_args(argv)
-    cfg = TrialConfig.model_validate_json(Path(a.trial_config).read_text())
+    cfg = (
+        TrialConfig.model_validate_json(Path(a.trial_config).read_text())
+        if a.trial_config
+        else TrialConfig()
+    )
     params = resolve(None)
     host = a.host or params.page.host
     port = a.port if a.port is not None else params.page.port
     bus_args = BusArgs.from_namespace(a)
     with open_session(bus_args) as session:
-        bus = Bus(session, SERVICE, cfg.trial_id, bus_args.namespace)
+        bus = Bus(session, SERVICE, "", bus_args.namespace)
         lock = threading.Lock()
         t0 = {"ns": cfg.t0_mono_ns}
 
@@ -48,16 +55,26 @@ def main(argv: list[str] | None = None) -> int:
                 bus.publish("surveillance/response", msg, now())
 
         feed = FeedSource(publish, planner(cfg, params))
-        inbox = bus.inbox(("surveillance/set", "trial/control"))
+        inbox = bus.inbox(("surveillance/set", "trial/control"), any_trial=True)
         stop = threading.Event()
 
         def pump() -> None:
             while not stop.is_set():
                 for r in inbox.poll():
-                    if isinstance(r.msg, SurveillanceSet):
-                        feed.on_set(r.msg)
-                    elif isinstance(r.msg, TrialControl) and r.msg.t0_mono_ns:
-                        t0["ns"] = r.msg.t0_mono_ns
+                    msg = r.msg
+                    if isinstance(msg, SurveillanceSet):
+                        if msg.header.trial_id == bus.trial_id:
+                            feed.on_set(msg)
+                    elif isinstance(msg, TrialControl):
+                        trial = msg.header.trial_id
+                        if msg.command == "prepare" and msg.config is not None:
+                            with lock:
+                                if trial != bus.trial_id:
+                                    bus.trial_id = trial
+                                    t0["ns"] = 0
+                                    feed.set_planner(planner(msg.config, params))
+                        elif msg.command == "start" and trial == bus.trial_id:
+                            t0["ns"] = msg.t0_mono_ns
                 inbox.arrived.wait(0.02)
 
         th = threading.Thread(target=pump, daemon=True)

@@ -158,6 +158,10 @@ class FeedSource(_Tracker):
     def client_connected(self) -> None:
         pass
 
+    def set_planner(self, predict: Callable[[int], StimulusKey] | None) -> None:
+        """A new trial's stimulus plan (its seed)."""
+        self._predict = predict
+
     def upcoming(self) -> list[StimulusKey]:
         st = self.state()
         if self._predict is None or st is None:

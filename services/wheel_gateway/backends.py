@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -387,6 +388,34 @@ class HardwareBackend(WheelBackend):
 
 
 BackendKind = Literal["sim", "g29", "hardware"]
+
+
+class SharedDevice(WheelBackend):
+    """A hardware backend kept open for the whole life of the wheel-gateway process while cores
+    come and go (one between trials, one per attempt). ``close()`` zeroes the motor and keeps the
+    device; ``release()`` closes it (at process exit, and the kernel drops the force-feedback
+    effects with the file descriptor anyway). The device is read on its own monotonic clock, so
+    the jump of trial time from one core to the next never reaches its rate estimates."""
+
+    def __init__(self, inner: WheelBackend) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self._t0 = time.monotonic()
+
+    def _t(self) -> float:
+        return time.monotonic() - self._t0
+
+    def read(self, t_s: float) -> WheelReading:
+        return self.inner.read(self._t())
+
+    def apply(self, tau_ff_nm: float, t_s: float) -> None:
+        self.inner.apply(tau_ff_nm, self._t())
+
+    def close(self) -> None:
+        self.inner.apply(0.0, self._t())
+
+    def release(self) -> None:
+        self.inner.close()
 
 
 def make_backend(kind: BackendKind, params: WheelGatewayParams, seed: int = 0) -> WheelBackend:

@@ -150,6 +150,9 @@ def _fields(key: str, i: int, t: float) -> dict:
         )
     if key == "trial/control":
         return dict(command="start", reason="")
+    if key == "recorder/attempt":
+        return dict(state="finished", log_dir="logs/sub-01/sub-01-t01-a0", messages=i,
+                    refused={"invalid": 1}, metrics={"completed": True, "faults": ""})  # fmt: skip
     raise KeyError(key)
 
 

@@ -106,8 +106,9 @@ def test_service_before_router_then_router_starts(tmp_path):
         with open_session(BusArgs(connect=[ep])) as s:
             inbox = Bus(s, "arbiter", "early").inbox(["workload/estimate"])
             runner = Bus(s, "runner", "early")
+            # a long-lived service takes the attempt's configuration with its start
             start = TrialControl(
-                header=unstamped(), command="start", t0_mono_ns=time.monotonic_ns()
+                header=unstamped(), command="start", t0_mono_ns=time.monotonic_ns(), config=cfg
             )
             got = []
 

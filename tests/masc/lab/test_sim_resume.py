@@ -14,7 +14,8 @@ from pathlib import Path
 import pytest
 
 ARGS = ["--study", "exp3", "--participants", "2", "--seed", "4", "--max-time-s", "12",
-        "--autonomy", "geometric", "--workload", "known:50", "--no-training", "--quiet"]  # fmt: skip
+        "--autonomy", "geometric", "--workload", "known:50", "--no-training",
+        "--quiet"]  # fmt: skip
 
 
 def _sim(*args: str) -> subprocess.Popen:
