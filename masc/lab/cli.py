@@ -203,21 +203,21 @@ def _trial_plot(out: Path, title: str) -> Path:
 
 
 def cmd_up(a: argparse.Namespace) -> int:
+    """Supervise this host's share of a profile until Ctrl-C, SIGTERM or SIGHUP: every process
+    its roles may need, long-lived (each attempt reaches them over the bus)."""
     from masc.lab.processes import PROCESSES
     from masc.runtime.bus import Bus, open_session
     from masc.runtime.launcher import Launcher, load_profile
+    from masc.runtime.shell import StopFlag
     from schemas import ProcessStates, unstamped
 
-    cfg = TrialConfig(
-        trial_id=a.trial_id,
-        track=a.track,
-        driver=a.driver,
-        autonomy=default_autonomy(),
-        mode="realtime",
-        t0_mono_ns=time.monotonic_ns() + 3_000_000_000,
-    )
     profile = load_profile(a.profile)
-    launcher = Launcher(profile, PROCESSES, cfg, Path(a.workdir), "realtime", a.port, host=a.host)
+    args = {"recorder": ["--data", a.data]}
+    launcher = Launcher(
+        profile, PROCESSES, None, Path(a.workdir), "realtime", a.port, args, host=a.host
+    )
+    stop = StopFlag()
+    stop.install()
     launcher.start()
     print(
         f"profile {profile.name}: router on {launcher.router_endpoints}; Ctrl-C stops", flush=True
@@ -225,28 +225,28 @@ def cmd_up(a: argparse.Namespace) -> int:
     last: dict[str, str] = {}
     try:
         with open_session(launcher.bus_args) as session:
-            bus = Bus(session, "launcher", cfg.trial_id)
-            while True:
+            bus = Bus(session, "launcher", "")
+            while not stop.set:
                 states = launcher.poll()
                 for s in states:
                     if last.get(s.name) != s.state:
                         print(
-                            f"{s.name:14s} {s.state:10s} pid={s.pid} restarts={s.restarts}",
+                            f"{s.name:18s} {s.state:10s} pid={s.pid} restarts={s.restarts}",
                             flush=True,
                         )
                         last[s.name] = s.state
-                t = max(0.0, (time.monotonic_ns() - cfg.t0_mono_ns) / 1e9)
                 bus.publish(
                     "system/processes",
                     ProcessStates(header=unstamped(), profile=profile.name, processes=states),
-                    t,
+                    0.0,
                 )
-                time.sleep(1.0)
+                stop.event.wait(1.0)
+            bus.close()
     except KeyboardInterrupt:
         pass
     finally:
         codes = launcher.stop()
-        print("stopped:", codes)
+        print("stopped:", codes, flush=True)
     return 0
 
 
@@ -266,6 +266,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
 DELEGATED = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
+    "serve": ("services.experimenter_api.main", "main", "the experimenter service (HTTP)"),
     "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
     "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
     "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
@@ -303,11 +304,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("up", help="start a deployment profile and supervise it")
     p.add_argument("--profile", default="all-in-one")
-    p.add_argument("--port", type=int, default=None)
-    p.add_argument("--track", default="1")
-    p.add_argument("--driver", default="preview")
-    p.add_argument("--trial-id", default="live")
-    p.add_argument("--workdir", default="runs/up")
+    p.add_argument("--port", type=int, default=None, help="the router's port")
+    p.add_argument("--workdir", default="runs/up", help="the processes' own logs")
+    p.add_argument("--data", default="runs/lab", help="where the recorder writes attempts")
     p.add_argument("--host", default=None, help="start only this host's processes of the profile")
     p.set_defaults(func=cmd_up)
 

@@ -61,6 +61,10 @@ class SessionError(ValueError):
     """A call that does not fit the session's state, with a message saying why."""
 
 
+class InvalidAnswer(SessionError):
+    """A survey answer that does not fit its survey (out of range, missing item...)."""
+
+
 def derived_seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0] & 0x7FFFFFFF)
 
@@ -412,17 +416,17 @@ class Session:
         wanted = [(p.survey, p.half) for p in cur.pages]
         got = [(a.survey, a.half) for a in answers]
         if got != wanted:
-            raise SessionError(f"step {step!r} asks {wanted}, got {got}")
+            raise InvalidAnswer(f"step {step!r} asks {wanted}, got {got}")
         scores: dict[str, float] = {}
         for page, a in zip(cur.pages, answers, strict=True):
             if page.pairwise and not a.pairwise:
-                raise SessionError(f"{step}: {a.survey}: the 15 pairwise comparisons are asked")
+                raise InvalidAnswer(f"{step}: {a.survey}: the 15 pairwise comparisons are asked")
             if a.pairwise and not page.pairwise:
-                raise SessionError(f"{step}: {a.survey}: no pairwise comparisons are asked")
+                raise InvalidAnswer(f"{step}: {a.survey}: no pairwise comparisons are asked")
             try:
                 scores.update(score(validate(a)))
             except SurveyError as exc:
-                raise SessionError(str(exc)) from None
+                raise InvalidAnswer(str(exc)) from None
         self._log({"e": "survey", "step": step, "answers": [a.model_dump() for a in answers]})
         cur.answers = [a.model_dump() for a in answers]
         cur.result = scores

@@ -1,0 +1,177 @@
+"""The experimenter service's app factory, its bus runtime and `masc serve`.
+
+    masc serve [--data DIR] [--host 127.0.0.1] [--port 8000] [--profile all-in-one]
+               [--router-port N] [--connect ENDPOINT] [--no-supervise]
+
+The lifespan owns the service's one Zenoh session and, when this host runs the profile's
+processes, their supervisor: a process of its own (`masc up`), never a thread of the web
+service, so the torque path does not hang on the web server's fate.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+from typing import Any
+
+from fastapi import FastAPI
+from fastapi.middleware.cors import CORSMiddleware
+
+from .errors import install
+from .sessions import SessionManager
+from .settings import Settings
+from .store import IdentityStore, Store
+
+
+class Runtime:
+    """The service's side of the bus: one session, the supervisor of the deployment, the
+    real-time executor that runs a session's attempts."""
+
+    def __init__(self, settings: Settings) -> None:
+        from masc.runtime.launcher import with_port
+        from masc.runtime.processes import load_profile
+
+        self.settings = settings
+        self.profile = load_profile(settings.profile) if settings.profile else None
+        listen = self.profile.router.listen if self.profile and self.profile.router else []
+        self.endpoints = settings.connect or [with_port(e, settings.router_port) for e in listen]
+        self.supervisor: subprocess.Popen[bytes] | None = None
+        self.session: Any = None
+        self.bus: Any = None
+
+    def start(self) -> None:
+        from masc.runtime.bus import Bus, BusArgs, open_session
+
+        s = self.settings
+        if s.supervise and self.profile is not None:
+            work = s.data / "supervisor"
+            work.mkdir(parents=True, exist_ok=True)
+            argv = [sys.executable, "-m", "masc.lab.cli", "up", "--profile", self.profile.name,
+                    "--workdir", str(work), "--data", str(s.data)]  # fmt: skip
+            if s.router_port is not None:
+                argv += ["--port", str(s.router_port)]
+            log = (work / "supervisor.log").open("ab")
+            self.supervisor = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+            log.close()
+        if self.endpoints:
+            self.session = open_session(BusArgs(mode="client", connect=self.endpoints))
+            self.bus = Bus(self.session, "experimenter_api", "")
+
+    def executor(self) -> Any:
+        from masc.lab.processes import PROCESSES
+        from masc.lab.realtime import RealtimeExecutor
+
+        if self.bus is None or self.profile is None:
+            raise RuntimeError("no deployment: started without a profile or router")
+        return RealtimeExecutor(
+            self.bus, self.profile, PROCESSES, self.settings.data, ready_timeout_s=60.0
+        )
+
+    def bus_state(self) -> str:
+        if self.session is None:
+            return "none"
+        try:
+            return "ok" if list(self.session.info.routers_zid()) else "unreachable"
+        except Exception:
+            return "unreachable"
+
+    def close(self) -> None:
+        if self.session is not None:
+            with contextlib.suppress(Exception):
+                self.bus.close()
+                self.session.close()
+        if self.supervisor is not None and self.supervisor.poll() is None:
+            self.supervisor.send_signal(signal.SIGTERM)
+            try:
+                self.supervisor.wait(15)
+            except subprocess.TimeoutExpired:
+                self.supervisor.kill()
+
+
+def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
+    """The app; `runtime` None makes one from the settings at start-up (tests pass their own,
+    or a Runtime without a profile for an app with no deployment)."""
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        rt = runtime if runtime is not None else Runtime(settings)
+        if runtime is None:
+            rt.start()
+        app.state.runtime = rt
+        app.state.sessions.realtime = rt.executor if rt.profile is not None else None
+        try:
+            yield
+        finally:
+            if runtime is None:
+                rt.close()
+            app.state.store.close()
+            app.state.identity.close()
+
+    app = FastAPI(
+        title="MASC experimenter service",
+        description="Studies, participants, sessions, trials, surveys and exports.",
+        version="1",
+        lifespan=lifespan,
+    )
+    app.state.settings = settings
+    app.state.token = settings.experimenter_token()
+    app.state.store = Store(settings.data)
+    app.state.identity = IdentityStore(settings.data)
+    app.state.sessions = SessionManager(app.state.store, settings.data)
+    app.state.runtime = runtime
+    if settings.cors_origins:
+        app.add_middleware(
+            CORSMiddleware,
+            allow_origins=settings.cors_origins,
+            allow_methods=["GET", "POST", "PUT"],
+            allow_headers=["Authorization", "Content-Type"],
+        )
+    install(app)
+    from .routers import exports, live, participants, sessions, studies, surveys, trials
+
+    for r in (studies, participants, sessions, trials, surveys, exports, live):
+        app.include_router(r.router)
+    return app
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="masc serve", description=__doc__.split("\n")[0])
+    ap.add_argument("--data", default="runs/lab", help="store and logs (default runs/lab)")
+    ap.add_argument("--host", default="127.0.0.1")
+    ap.add_argument("--port", type=int, default=8000)
+    ap.add_argument("--profile", default="all-in-one", help="deployment profile ('' for none)")
+    ap.add_argument("--router-port", type=int, default=None)
+    ap.add_argument("--connect", action="append", default=[], help="the lab router's endpoint")
+    ap.add_argument("--no-supervise", dest="supervise", action="store_false",
+                    help="another host runs the profile's processes")  # fmt: skip
+    a = ap.parse_args(argv)
+    import uvicorn
+
+    settings = Settings(
+        data=Path(a.data),
+        host=a.host,
+        port=a.port,
+        profile=a.profile or None,
+        router_port=a.router_port,
+        connect=a.connect,
+        supervise=a.supervise,
+    )
+    app = create_app(settings)
+    print(f"experimenter service on http://{a.host}:{a.port}/  (data {settings.data})", flush=True)
+    print(f"experimenter token in {settings.data / 'experimenter.token'}", flush=True)
+    os.environ.setdefault("PYTHONUNBUFFERED", "1")
+    uvicorn.run(app, host=a.host, port=a.port, log_level="info")
+    time.sleep(0.1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

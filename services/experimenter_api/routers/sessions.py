@@ -1,0 +1,111 @@
+"""Sessions: a participant's way through a study, step by step (the session engine)."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+from fastapi import APIRouter
+from pydantic import BaseModel, ConfigDict, Field
+
+from ..deps import Experimenter, Sessions, StoreDep
+
+router = APIRouter(prefix="/api/sessions", tags=["sessions"])
+
+
+class NewSession(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    participant: Annotated[str, Field(max_length=16)]
+    study: Annotated[str, Field(max_length=64)]
+    seed: Annotated[int, Field(ge=0, le=2**31 - 1)] = 0
+    #: a person, or the simulated participant (in silico, or in real time on the rig)
+    kind: Literal["human", "simulated"] = "human"
+    executor: Literal["realtime", "inprocess"] = "realtime"
+    training: bool = True
+    #: TrialConfig fields for every trial (e.g. autonomy substitutes, a time cap for a demo)
+    overrides: dict[str, Any] = Field(default_factory=dict)
+    population: Annotated[str, Field(max_length=32)] = "default"
+
+
+class SetupResult(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    ok: bool = True
+    result: dict[str, float | int | str | bool | None] = Field(default_factory=dict)
+
+
+class Reason(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    reason: Annotated[str, Field(max_length=256)] = ""
+
+
+@router.post("", status_code=201)
+def create_session(_: Experimenter, sessions: Sessions, body: NewSession) -> dict[str, Any]:
+    over = dict(body.overrides)
+    if body.population != "default":
+        over["population"] = body.population
+    sid, token = sessions.create(
+        body.participant,
+        body.study,
+        body.seed,
+        body.kind,
+        body.executor,
+        {"training": body.training, "overrides": over, "population": body.population},
+    )
+    return {"id": sid, "participant_token": token, "state": sessions.state(sid)}
+
+
+@router.get("")
+def list_sessions(_: Experimenter, store: StoreDep) -> list[dict[str, Any]]:
+    return [
+        {k: s[k] for k in ("id", "participant", "study", "kind", "executor", "ended")}
+        for s in store.sessions()
+    ]
+
+
+@router.get("/{sid}")
+def get_session(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+    return sessions.state(sid)
+
+
+@router.get("/{sid}/token")
+def participant_token(sid: int, _: Experimenter, store: StoreDep) -> dict[str, str]:
+    return {"participant_token": store.session(sid)["token"]}
+
+
+@router.post("/{sid}/setup/{step}")
+def setup(
+    sid: int, step: str, _: Experimenter, sessions: Sessions, body: SetupResult
+) -> dict[str, Any]:
+    sessions.act(sid, lambda s: s.setup(step, dict(body.result), body.ok), "experimenter",
+                 f"setup-{step}")  # fmt: skip
+    return sessions.state(sid)
+
+
+@router.post("/{sid}/break-done")
+def break_done(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+    sessions.act(sid, lambda s: s.break_done(), "experimenter", "break-done")
+    return sessions.state(sid)
+
+
+@router.post("/{sid}/skip")
+def skip(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+    sessions.act(sid, lambda s: s.skip(body.reason), "experimenter", "skip")
+    return sessions.state(sid)
+
+
+@router.post("/{sid}/abort")
+def abort(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+    sessions.control(sid, "abort", body.reason)
+    return sessions.state(sid)
+
+
+@router.post("/{sid}/simulate", status_code=202)
+def simulate(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+    """Run an in-silico session (simulated participant, in-process) to its end."""
+    st = sessions.live(sid)
+    sessions.simulate(sid, st.options.get("population", "default"))
+    return sessions.state(sid)
+
+
+@router.get("/{sid}/events")
+def events(sid: int, _: Experimenter, store: StoreDep) -> list[dict[str, Any]]:
+    return store.events(sid)
