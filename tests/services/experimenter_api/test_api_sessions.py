@@ -143,7 +143,7 @@ def test_trial_controls_need_a_deployment(app):
     assert r.status_code == 409
     r = app.post("/api/sessions", json={"participant": "sub-09", "study": "exp3"}, headers=h)
     assert r.status_code == 409 and "no participant" in r.json()["detail"]
-    r = app.post("/api/sessions", json={"participant": "sub-01", "study": "exp3",
-                                         "kind": "human", "executor": "inprocess"}, headers=h)  # fmt: skip
+    body = {"participant": "sub-01", "study": "exp3", "kind": "human", "executor": "inprocess"}
+    r = app.post("/api/sessions", json=body, headers=h)
     assert r.status_code == 409 and "real time" in r.json()["detail"]
     assert app.get("/api/sessions/999", headers=h).status_code == 404
