@@ -210,6 +210,7 @@ class RealtimeExecutor:
             times["start"] = t0_ns / 1e9
             next_say = 0.0
             hit = False
+            lost: RecorderReport | None = None
             t = 0.0
             while True:
                 now = time.monotonic()
@@ -226,6 +227,11 @@ class RealtimeExecutor:
                             hit = True
                             if hit_ends:
                                 ended = ("hit", f"obstacle {ev.obstacle_index}")
+                for r in report_in.poll():
+                    rep = r.msg
+                    if isinstance(rep, RecorderReport) and rep.state == "failed":
+                        lost = rep  # the attempt is not being recorded: end it, rerun it
+                        ended = ("recorder-lost", rep.error)
                 req = request()
                 if req is not None and req[0] != "start":
                     ended = (req[0], req[1])
@@ -239,7 +245,7 @@ class RealtimeExecutor:
                 if self.progress is not None:
                     self.progress(max(0.0, t))
                 time.sleep(0.01)
-            res = self._close(trial, ended, times, info, max(0.0, t), report_in)
+            res = self._close(trial, ended, times, info, max(0.0, t), report_in, lost)
             res.outcome = Outcome(res.outcome.metrics, obstacle_hit=hit or ended[0] == "hit",
                                   interrupted=res.outcome.interrupted)  # fmt: skip
             return res
@@ -255,6 +261,7 @@ class RealtimeExecutor:
         info: AttemptInfo,
         sim_s: float,
         report_in: Any,
+        report: RecorderReport | None = None,
     ) -> RealtimeResult:
         why, reason = ended
         command: Literal["stop", "restart", "abort"] = (
@@ -263,7 +270,6 @@ class RealtimeExecutor:
         times["end"] = time.monotonic()
         msg = TrialControl(header=unstamped(), command=command, reason=(reason or why)[:256])
         started = "start" in times
-        report: RecorderReport | None = None
         deadline = time.monotonic() + (self.result_timeout_s if started else 2.0)
         next_say = 0.0
         while time.monotonic() < deadline:
@@ -281,7 +287,7 @@ class RealtimeExecutor:
             time.sleep(0.02)
         times["report"] = time.monotonic()
         metrics = dict(report.metrics) if report is not None else {}
-        interrupted = why in ("not-ready",) or (started and report is None)
+        interrupted = why in ("not-ready", "recorder-lost") or (started and report is None)
         if report is not None and report.state == "failed":
             interrupted = True
         trial_dir = None

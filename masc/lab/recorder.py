@@ -98,6 +98,13 @@ class Recorder:
                 prep = self.prepared.pop(trial, None)
                 if prep is not None and prep.config is not None:
                     self.open(prep, msg.t0_mono_ns)
+                elif msg.config is not None:
+                    # started before this recorder was (it restarted during the attempt): the
+                    # attempt's log is the previous file, cut; the runner must rerun it
+                    lost = Recording(trial, msg.config, msg)
+                    lost.error = "the recorder restarted during the attempt: its log is cut"
+                    self.report("failed", lost)
+                    self.done.add(trial)
         elif msg.command in ("stop", "restart", "abort"):
             cur = self.cur
             if cur is not None and cur.trial_id == trial and cur.ends_at is None:

@@ -86,10 +86,14 @@ class SimulatedParticipant:
         )
         self.seed = session.participant_seed
         self.core: Any = None  # its ParticipantCore of the last trial driven
-        # what it learnt before a restore (the engine's journal notes)
+        #: its answers to the trial just driven (the model's values: TLX, workload, trust)
+        self.trial_values: dict[str, float] | None = None
+        # what it learnt and felt before a restore (the engine's journal notes)
         for note in session.notes:
             if "participant_memory" in note:
                 self.individual.experience = dict(note["participant_memory"])
+            if note.get("trial_values") is not None:
+                self.trial_values = dict(note["trial_values"])
 
     def consent(self) -> bool:
         return True
@@ -98,20 +102,21 @@ class SimulatedParticipant:
         from services.participant.experience import answer_pages
 
         pages = [(p.survey, p.half, p.pairwise) for p in due.pages]
-        if due.phase == "trial":
-            if self.core is None:
-                raise RuntimeError(f"{due.step}: no trial was driven before its survey")
-            return self.core.answer(pages)  # type: ignore[no-any-return]
+        if due.phase == "trial" and self.trial_values is None:
+            raise RuntimeError(f"{due.step}: no trial was driven before its survey")
         # one stream per step: the answers do not depend on what came before (resumable)
         rng = np.random.default_rng([self.seed, 0x5A5E, zlib.crc32(due.step.encode())])
-        return answer_pages(pages, None, self.individual, rng)
+        values = self.trial_values if due.phase == "trial" else None
+        return answer_pages(pages, values, self.individual, rng)
 
     def after_attempt(self, session: Session) -> None:
-        """What it learnt in the attempt goes with it to the next one (and into the journal, so
-        that a resumed run carries it too)."""
+        """What it learnt in the attempt goes with it to the next one, and what it would answer
+        about it is made up now; both go into the journal, so that a resumed run carries them."""
         if self.core is not None:
-            self.core.remember()
-        session.note(participant_memory=dict(self.individual.experience))
+            self.trial_values = self.core.survey()  # (survey() also remembers)
+        session.note(
+            participant_memory=dict(self.individual.experience), trial_values=self.trial_values
+        )
 
 
 class InProcessExecutor:

@@ -13,7 +13,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -23,6 +23,24 @@ from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
 STOP_GRACE_S = 3.0
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> Callable[[], None]:
+    """A `preexec_fn` that has the kernel send `sig` to the child when the thread that started
+    it exits (prctl PR_SET_PDEATHSIG): a supervisor killed with -9 takes its processes with it,
+    the services get SIGTERM and put the wheel torque to zero on their way out. Start children
+    from a long-lived thread (the main thread of a supervisor process, never a web server's
+    worker thread)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+
+    def pre() -> None:
+        if libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG)")
+
+    return pre
 
 
 def with_port(endpoint: str, port: int | None) -> str:
@@ -161,7 +179,8 @@ class Launcher:
             stderr=subprocess.STDOUT,
             env=env,
             cwd=str(REPO_ROOT),
-            start_new_session=True,
+            start_new_session=True,  # a Ctrl-C in the terminal reaches the supervisor only
+            preexec_fn=die_with_parent(),
         )
         fh.close()
         p.state = "running"

@@ -58,8 +58,14 @@ class Runtime:
                     "--workdir", str(work), "--data", str(s.data)]  # fmt: skip
             if s.router_port is not None:
                 argv += ["--port", str(s.router_port)]
+            from masc.runtime.launcher import die_with_parent
+
             log = (work / "supervisor.log").open("ab")
-            self.supervisor = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT)
+            # started from the lifespan (the server's main thread): if the service dies the
+            # supervisor gets SIGTERM and stops the deployment (torque to zero, logs finished)
+            self.supervisor = subprocess.Popen(
+                argv, stdout=log, stderr=subprocess.STDOUT, preexec_fn=die_with_parent()
+            )
             log.close()
         if self.endpoints:
             self.session = open_session(BusArgs(mode="client", connect=self.endpoints))

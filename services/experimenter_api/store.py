@@ -14,7 +14,9 @@ The identity store (names, e-mail addresses, if a lab enters them at all) is ano
 from __future__ import annotations
 
 import json
+import os
 import secrets
+import signal
 import sqlite3
 import threading
 import time
@@ -97,8 +99,15 @@ def _connect(path: Path) -> sqlite3.Connection:
     return con
 
 
+#: Fault injection for the crash tests: SIGKILL this process right after its N-th journal commit.
+KILL_AFTER_ENV = "MASC_FAULT_KILL_AFTER_COMMIT"
+
+
 class Store:
     def __init__(self, data: Path) -> None:
+        self.commits = 0
+        kill = os.environ.get(KILL_AFTER_ENV, "")
+        self._kill_after = int(kill) if kill.isdigit() else None
         self.data = Path(data)
         self.data.mkdir(parents=True, exist_ok=True)
         self.path = self.data / "masc.sqlite"
@@ -249,6 +258,9 @@ class Store:
             if submission is not None:
                 key, step = submission
                 c.execute("INSERT INTO submissions VALUES (?, ?, ?, ?)", (sid, key, step, now))
+        self.commits += 1
+        if self._kill_after is not None and self.commits >= self._kill_after:
+            os.kill(os.getpid(), signal.SIGKILL)
 
     def submitted(self, sid: int, key: str) -> str | None:
         r = self.con.execute(

@@ -33,12 +33,11 @@ from schemas import (
     WheelState,
     unstamped,
 )
-from schemas.survey import SurveyAnswer
 from world.steering import SteeringParams
 from world.track import Track, load_track
 
 from .attention import Attention
-from .experience import Experience, LoadModel, answer_pages, answer_surveys
+from .experience import Experience, LoadModel, answer_surveys
 from .eyes import EyeModel
 from .params import Individual, ParticipantParams, load_participant_params
 from .perception import DisplayView, Frame
@@ -281,8 +280,3 @@ class ParticipantCore(Core):
         self.experience()
         self.remember()
         return answer_surveys(self.exp, self.p.surveys, self.ind, self._survey_rng)
-
-    def answer(self, pages: list[tuple[str, int | None, bool]]) -> list[SurveyAnswer]:
-        """The survey pages asked after the trial just driven, answered as a person submits
-        them (schemas/survey.py)."""
-        return answer_pages(pages, self.survey(), self.ind, self._survey_rng)
