@@ -26,7 +26,7 @@ from typing import Annotated, Literal
 
 from pydantic import Field
 
-from .base import Strict
+from .base import Message, Strict
 
 SurveyId = Literal[
     "consent", "demographics", "ssq", "nasa_tlx", "workload_scale", "trust_scale", "jian_trust"
@@ -346,3 +346,11 @@ def score(answer: SurveyAnswer) -> dict[str, float]:
     if answer.half is not None:
         out = {f"{k}_h{answer.half}": v for k, v in out.items()}
     return out
+
+
+class ParticipantReport(Message):
+    """What the simulated participant would answer about the trial it just drove (its model's
+    values: TLX subscales, workload and trust), published when the attempt ends so that a
+    simulated person at the survey page can answer like a person would."""
+
+    values: dict[Annotated[str, Field(max_length=32)], float] = Field(max_length=64)

@@ -18,6 +18,7 @@ from .surveillance import (
     SurveillanceScreen,
     SurveillanceSet,
 )
+from .survey import ParticipantReport
 from .system import (
     ClockTick,
     ProcessStates,
@@ -79,6 +80,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
         _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
+        _T("participant/report", ParticipantReport, 0.0, False, ("driver",)),
     ]
 }
 

@@ -158,41 +158,6 @@ def cmd_trial(a: argparse.Namespace) -> int:
     return 0
 
 
-def cmd_demo(a: argparse.Namespace) -> int:
-    from masc.lab.trial import run_realtime
-
-    cfg = TrialConfig(
-        trial_id="demo",
-        track=a.track,
-        driver=a.driver,
-        autonomy=default_autonomy(),
-        consolidation=a.consolidation,
-        speed=a.speed,
-        workload=a.workload,
-        mode="realtime",
-        max_time_s=a.max_time_s,
-        urgency=a.urgency,
-    )
-    out = Path(a.out)
-    print(
-        f"demo: all-in-one profile in real time on track {cfg.track}: {cfg.driver} driver, "
-        f"{cfg.autonomy} autonomy, consolidation {cfg.consolidation}, speed {cfg.speed}, "
-        f"workload {cfg.workload}, urgency {cfg.urgency}; every module its own process",
-        flush=True,
-    )
-    if cfg.urgency != "none":
-        print("surveillance screen: http://127.0.0.1:8765/", flush=True)
-    prog = Progress(cfg.max_time_s, "demo")
-    res = run_realtime(cfg, out, prog)
-    prog.done()
-    print(json.dumps(res.metrics, indent=2, sort_keys=True))
-    print(f"log:       {out / 'trial.mcap'}")
-    print(f"metrics:   {out / 'metrics.json'}")
-    print(f"processes: {out / 'logs'}")
-    print(f"plot:      {_trial_plot(out, 'demo')}")
-    return 0
-
-
 def _trial_plot(out: Path, title: str) -> Path:
     """Path, lateral error, torques, beta, w and speed of the trial over distance (PNG)."""
     from analysis.plots import trial_plot
@@ -265,6 +230,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
 # Sub-commands whose argument parsing lives with their module: `masc NAME ...` -> module.main(argv)
 DELEGATED = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
+    "demo": ("masc.lab.demo", "main", "a short session in real time through the service"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "serve": ("services.experimenter_api.main", "main", "the experimenter service (HTTP)"),
     "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
@@ -280,27 +246,6 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("trial", help="run one trial")
     _trial_args(p)
     p.set_defaults(func=cmd_trial)
-
-    p = sub.add_parser("demo", help="all-in-one profile in real time for one trial")
-    p.add_argument("--track", default="1")
-    # the preset condition: Experiment 5's adaptive consolidation and adaptive speed, with the
-    # simulated participant, the live workload estimate and the high-urgency surveillance task
-    p.add_argument("--driver", default="model", choices=["hands-off", "preview", "model"])
-    p.add_argument(
-        "--consolidation",
-        default="modified",
-        choices=["none", "adaptive", "torque-adaptive", "modified"],
-    )
-    p.add_argument(
-        "--speed",
-        default="adaptive",
-        choices=["low", "high", "constant", "adaptive", "torque-adaptive"],
-    )
-    p.add_argument("--workload", default="estimator", help="known:W or estimator")
-    p.add_argument("--urgency", default="high", choices=["none", "low", "high"])
-    p.add_argument("--max-time-s", type=float, default=150.0)
-    p.add_argument("--out", default="runs/demo")
-    p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser("up", help="start a deployment profile and supervise it")
     p.add_argument("--profile", default="all-in-one")

@@ -19,13 +19,10 @@ import csv
 import json
 import os
 import time
-import zlib
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
-
-import numpy as np
 
 from masc.lab.processes import build_core, core_entries
 from masc.lab.session import (
@@ -99,13 +96,12 @@ class SimulatedParticipant:
         return True
 
     def answer(self, due: SurveyDue) -> list[SurveyAnswer]:
-        from services.participant.experience import answer_pages
+        from services.participant.experience import answer_pages, page_stream
 
         pages = [(p.survey, p.half, p.pairwise) for p in due.pages]
         if due.phase == "trial" and self.trial_values is None:
             raise RuntimeError(f"{due.step}: no trial was driven before its survey")
-        # one stream per step: the answers do not depend on what came before (resumable)
-        rng = np.random.default_rng([self.seed, 0x5A5E, zlib.crc32(due.step.encode())])
+        rng = page_stream(self.seed, due.step)
         values = self.trial_values if due.phase == "trial" else None
         return answer_pages(pages, values, self.individual, rng)
 

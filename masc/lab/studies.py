@@ -35,7 +35,7 @@ from schemas.trial import task_urgency
 STUDIES_DIR = Path(__file__).resolve().parents[2] / "studies"
 
 _ID = re.compile(r"^[A-Za-z0-9_.]{1,32}$")
-_TRACK = re.compile(r"^([1-6]|gen:\d{1,9})$")
+_TRACK = re.compile(r"^([1-6]|gen:\d{1,9}(:\d{3,5})?)$")
 #: TrialConfig fields a study may set; the rest belong to the runner (ids, seeds, run mode).
 SETTABLE = frozenset(TrialConfig.model_fields) - {
     "trial_id",
@@ -185,7 +185,7 @@ class Study(_S):
         _check_settable(self.base, "base")
         for t in self.tracks:
             if not _TRACK.match(t):
-                raise ValueError(f"track {t!r}: expected 1..6 or gen:SEED")
+                raise ValueError(f"track {t!r}: expected 1..6, gen:SEED or gen:SEED:LENGTH_M")
         combos = self.level_combinations()
         if len(combos) != self.latin_square.size:
             raise ValueError(

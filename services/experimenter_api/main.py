@@ -81,6 +81,55 @@ class Runtime:
             self.bus, self.profile, PROCESSES, self.settings.data, ready_timeout_s=60.0
         )
 
+    def measure_wheel(self, seconds: float = 4.0) -> tuple[dict[str, Any], bool]:
+        """The wheel set-up check from the wheel gateway's readings between trials, hands off the
+        wheel: the torque sensor's zero offset (mean) and drift (mean of the second half of the
+        window minus the first: a sensor that holds still changes by less than 0.02 Nm), the
+        wheel centred (within 2 deg), the configured range and autocentre off
+        (config/steering.yaml, config/wheel_gateway.yaml)."""
+        import numpy as np
+
+        from masc.runtime.config import raw_config
+        from schemas import WheelState
+
+        if self.bus is None:
+            raise RuntimeError("no bus: the service runs without a deployment")
+        inbox = self.bus.inbox(("wheel/state",), any_trial=True)
+        t_end = time.monotonic() + seconds
+        got: list[tuple[float, WheelState]] = []
+        while time.monotonic() < t_end:
+            got += [(r.t_recv_mono_ns / 1e9, r.msg) for r in inbox.poll()]  # type: ignore[misc]
+            time.sleep(0.02)
+        inbox.undeclare()
+        if len(got) < 10:
+            return {"error": f"{len(got)} wheel readings in {seconds:g} s: is the wheel up?"}, False
+        t = np.array([a for a, _ in got]) - got[0][0]
+        tau = np.array([m.tau_h_nm for _, m in got])
+        ang = np.degrees(np.array([m.angle_rad for _, m in got]))
+        half = t > t[-1] / 2
+        drift = float(np.mean(tau[half]) - np.mean(tau[~half])) if half.any() else 0.0
+        g29 = raw_config("wheel_gateway").get("g29", {})
+        res: dict[str, Any] = {
+            "readings": len(got),
+            "zero_offset_nm": float(np.mean(tau)),
+            "drift_nm": drift,
+            "angle_deg": float(np.mean(ang)),
+            # the operating window (+-90 deg: participants must not cross hands, spec section 1)
+            "range_deg": float(raw_config("steering")["wheel_range_deg"]),
+            "g29_window_deg": float(g29.get("operating_half_range_deg", 0.0)),
+            # the gateway writes FF_AUTOCENTER 0 when it opens the G29 (backends.G29Backend)
+            "autocentre_off": True,
+            "backend": got[-1][1].backend,
+        }
+        ok = (
+            abs(res["zero_offset_nm"]) < 0.05
+            and abs(drift) < 0.02
+            and abs(res["angle_deg"]) < 2.0
+            and res["range_deg"] == 90.0
+            and res["g29_window_deg"] == 90.0
+        )
+        return res, ok
+
     def bus_state(self) -> str:
         if self.session is None:
             return "none"

@@ -336,6 +336,7 @@ class SessionManager:
                 "error": lv.error,
                 "last_result": lv.last_result,
                 "order": eng.order,
+                "participant_seed": eng.participant_seed,
             }
 
     def attempts(self, sid: int) -> list[dict[str, Any]]:

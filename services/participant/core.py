@@ -33,6 +33,7 @@ from schemas import (
     WheelState,
     unstamped,
 )
+from schemas.survey import ParticipantReport
 from world.steering import SteeringParams
 from world.track import Track, load_track
 
@@ -60,7 +61,7 @@ class ParticipantCore(Core):
     name = "driver"
     period_s = 0.01
     inputs = ("vehicle/state", "wheel/state", "surveillance/set", "surveillance/screen")
-    outputs = ("driver/torque", "eyes/gaze", "surveillance/response")
+    outputs = ("driver/torque", "eyes/gaze", "surveillance/response", "participant/report")
 
     def __init__(
         self,
@@ -69,6 +70,7 @@ class ParticipantCore(Core):
         individual: Individual | None = None,
         track: Track | None = None,
     ) -> None:
+        self.cfg = cfg
         self.p = params or load_participant_params()
         self.ind = individual or Individual.draw(self.p, cfg.population, cfg.participant_seed)
         self.steer_geom = load_params("steering", SteeringParams)
@@ -260,7 +262,16 @@ class ParticipantCore(Core):
         ]
 
     def shutdown(self, t_s: float) -> list[Output]:
-        return [("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=False))]
+        """Hands off; and, once it has driven, what it would answer about the trial."""
+        out: list[Output] = [
+            ("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=False))
+        ]
+        if self._t_prev is not None:
+            self.experience()
+            # its own stream: the same values survey() gives, whoever asks first
+            values = answer_surveys(self.exp, self.p.surveys, self.ind, _stream(self.cfg, _SURVEY))
+            out.append(("participant/report", ParticipantReport(header=unstamped(), values=values)))
+        return out
 
     # -- after the trial ----------------------------------------------------------------------
 

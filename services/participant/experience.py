@@ -22,6 +22,7 @@ checklist, the SSQ, demographics, consent).
 from __future__ import annotations
 
 import math
+import zlib
 from dataclasses import dataclass
 
 import numpy as np
@@ -137,6 +138,13 @@ def answer_surveys(
     out["trust"] = tr
     out["trust_scale"] = _on_scale(SURVEYS["trust_scale"].items[0], tr)
     return out
+
+
+def page_stream(participant_seed: int, step: str) -> np.random.Generator:
+    """The random stream of one survey step's answers: seeded by the participant and the step
+    only, so that the answers do not depend on what came before (a resumed session, a page
+    answered from another process)."""
+    return np.random.default_rng([int(participant_seed), 0x5A5E, zlib.crc32(step.encode())])
 
 
 def answer_pages(

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..deps import Experimenter, Sessions, StoreDep
+from ..deps import Experimenter, Sessions, StoreDep, get_runtime
+from ..errors import Invalid
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
 
@@ -30,6 +31,8 @@ class SetupResult(BaseModel):
     model_config = ConfigDict(extra="forbid")
     ok: bool = True
     result: dict[str, float | int | str | bool | None] = Field(default_factory=dict)
+    #: wheel: measure it now from the wheel gateway's readings (the result and ok come from it)
+    measure: bool = False
 
 
 class Reason(BaseModel):
@@ -73,11 +76,22 @@ def participant_token(sid: int, _: Experimenter, store: StoreDep) -> dict[str, s
 
 @router.post("/{sid}/setup/{step}")
 def setup(
-    sid: int, step: str, _: Experimenter, sessions: Sessions, body: SetupResult
+    sid: int,
+    step: str,
+    _: Experimenter,
+    sessions: Sessions,
+    runtime: Annotated[Any, Depends(get_runtime)],
+    body: SetupResult,
 ) -> dict[str, Any]:
-    sessions.act(sid, lambda s: s.setup(step, dict(body.result), body.ok), "experimenter",
-                 f"setup-{step}")  # fmt: skip
-    return sessions.state(sid)
+    result, ok = dict(body.result), body.ok
+    if body.measure:
+        if step != "wheel":
+            raise Invalid(f"only the wheel set-up is measured here, not {step!r}")
+        if runtime is None or runtime.bus is None:
+            raise Invalid("no deployment to measure the wheel on")
+        result, ok = runtime.measure_wheel()
+    sessions.act(sid, lambda s: s.setup(step, result, ok), "experimenter", f"setup-{step}")
+    return {**sessions.state(sid), "setup": {"step": step, "ok": ok, "result": result}}
 
 
 @router.post("/{sid}/break-done")
