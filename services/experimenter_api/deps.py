@@ -6,7 +6,7 @@ from __future__ import annotations
 import hmac
 from typing import Annotated, Any
 
-from fastapi import Depends, HTTPException, Request
+from fastapi import Depends, HTTPException, Path, Request
 from fastapi.security import HTTPAuthorizationCredentials, HTTPBearer
 
 from .sessions import SessionManager
@@ -60,3 +60,6 @@ Experimenter = Annotated[str, Depends(experimenter)]
 ParticipantSession = Annotated[int, Depends(participant)]
 Sessions = Annotated[SessionManager, Depends(get_sessions)]
 StoreDep = Annotated[Store, Depends(get_store)]
+
+#: a session id in a path (bounded: SQLite integers are 64-bit)
+SessionId = Annotated[int, Path(ge=1, le=2**62, description="session id")]

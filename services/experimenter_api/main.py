@@ -157,11 +157,17 @@ def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
 
     @asynccontextmanager
     async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        # the long-lived resources: the store, the identity store, the sessions in memory, the
+        # one Zenoh session and the deployment's supervisor
         rt = runtime if runtime is not None else Runtime(settings)
         if runtime is None:
             rt.start()
         app.state.runtime = rt
-        app.state.sessions.realtime = rt.executor if rt.profile is not None else None
+        app.state.store = Store(settings.data)
+        app.state.identity = IdentityStore(settings.data)
+        app.state.sessions = SessionManager(
+            app.state.store, settings.data, rt.executor if rt.profile is not None else None
+        )
         try:
             yield
         finally:
@@ -178,10 +184,6 @@ def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
     )
     app.state.settings = settings
     app.state.token = settings.experimenter_token()
-    app.state.store = Store(settings.data)
-    app.state.identity = IdentityStore(settings.data)
-    app.state.sessions = SessionManager(app.state.store, settings.data)
-    app.state.runtime = runtime
     if settings.cors_origins:
         app.add_middleware(
             CORSMiddleware,

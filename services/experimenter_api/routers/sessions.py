@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter, Depends
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..deps import Experimenter, Sessions, StoreDep, get_runtime
+from ..deps import Experimenter, SessionId, Sessions, StoreDep, get_runtime
 from ..errors import Invalid
 
 router = APIRouter(prefix="/api/sessions", tags=["sessions"])
@@ -65,18 +65,18 @@ def list_sessions(_: Experimenter, store: StoreDep) -> list[dict[str, Any]]:
 
 
 @router.get("/{sid}")
-def get_session(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+def get_session(sid: SessionId, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
     return sessions.state(sid)
 
 
 @router.get("/{sid}/token")
-def participant_token(sid: int, _: Experimenter, store: StoreDep) -> dict[str, str]:
+def participant_token(sid: SessionId, _: Experimenter, store: StoreDep) -> dict[str, str]:
     return {"participant_token": store.session(sid)["token"]}
 
 
 @router.post("/{sid}/setup/{step}")
 def setup(
-    sid: int,
+    sid: SessionId,
     step: str,
     _: Experimenter,
     sessions: Sessions,
@@ -95,25 +95,25 @@ def setup(
 
 
 @router.post("/{sid}/break-done")
-def break_done(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+def break_done(sid: SessionId, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
     sessions.act(sid, lambda s: s.break_done(), "experimenter", "break-done")
     return sessions.state(sid)
 
 
 @router.post("/{sid}/skip")
-def skip(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+def skip(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
     sessions.act(sid, lambda s: s.skip(body.reason), "experimenter", "skip")
     return sessions.state(sid)
 
 
 @router.post("/{sid}/abort")
-def abort(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+def abort(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
     sessions.control(sid, "abort", body.reason)
     return sessions.state(sid)
 
 
 @router.post("/{sid}/simulate", status_code=202)
-def simulate(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+def simulate(sid: SessionId, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
     """Run an in-silico session (simulated participant, in-process) to its end."""
     st = sessions.live(sid)
     sessions.simulate(sid, st.options.get("population", "default"))
@@ -121,5 +121,5 @@ def simulate(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
 
 
 @router.get("/{sid}/events")
-def events(sid: int, _: Experimenter, store: StoreDep) -> list[dict[str, Any]]:
+def events(sid: SessionId, _: Experimenter, store: StoreDep) -> list[dict[str, Any]]:
     return store.events(sid)

@@ -7,7 +7,7 @@ from typing import Annotated, Any, Literal
 from fastapi import APIRouter
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..deps import Experimenter, Sessions
+from ..deps import Experimenter, SessionId, Sessions
 
 router = APIRouter(prefix="/api/sessions/{sid}", tags=["trials"])
 
@@ -25,30 +25,30 @@ class Reason(BaseModel):
 
 
 @router.post("/trial/start", status_code=202)
-def start(sid: int, _: Experimenter, sessions: Sessions, body: Start) -> dict[str, Any]:
+def start(sid: SessionId, _: Experimenter, sessions: Sessions, body: Start) -> dict[str, Any]:
     due = sessions.start_trial(sid, body.start_on or "pedal")
     return {"trial_id": due.trial_id, "state": sessions.state(sid)}
 
 
 @router.post("/trial/go", status_code=202)
-def go(sid: int, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
+def go(sid: SessionId, _: Experimenter, sessions: Sessions) -> dict[str, Any]:
     sessions.control(sid, "start")
     return sessions.state(sid)
 
 
 @router.post("/trial/restart", status_code=202)
-def restart(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+def restart(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
     sessions.control(sid, "restart", body.reason)
     return sessions.state(sid)
 
 
 @router.post("/trial/stop", status_code=202)
-def stop(sid: int, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
+def stop(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
     """End the attempt now and keep it (it counts as run: the session moves on)."""
     sessions.control(sid, "stop", body.reason)
     return sessions.state(sid)
 
 
 @router.get("/attempts")
-def attempts(sid: int, _: Experimenter, sessions: Sessions) -> list[dict[str, Any]]:
+def attempts(sid: SessionId, _: Experimenter, sessions: Sessions) -> list[dict[str, Any]]:
     return sessions.attempts(sid)
