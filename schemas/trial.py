@@ -31,29 +31,57 @@ def task_urgency(urgency: Urgency, pace_schedule: list[Urgency]) -> Urgency:
 
 
 class TrialConfig(Strict):
-    trial_id: Annotated[str, Field(min_length=1, max_length=64)] = "trial"
-    track: Annotated[str, Field(max_length=32)] = "1"
-    driver: DriverKind = "preview"
-    autonomy: AutonomyKind = "geometric"
-    consolidation: Consolidation = "none"
-    speed: SpeedMode = "low"
-    bias_m: Annotated[float, Field(ge=-5.0, le=5.0)] = 0.0
-    workload: Annotated[str, Field(max_length=32)] = "known:50"
-    obstacles: bool = True
-    obstacle_count: Annotated[int, Field(ge=0, le=50)] = 4
-    seed: Annotated[int, Field(ge=0)] = 0
-    urgency: Urgency = "none"
-    pace_schedule: Annotated[list[Urgency], Field(max_length=8)] = Field(default_factory=list)
-    refresh_hz: Annotated[float, Field(gt=0.0, le=240.0)] = 20.0
-    participant_seed: Annotated[int, Field(ge=0)] = 0
-    population: Annotated[str, Field(max_length=32)] = "default"
-    max_time_s: Annotated[float, Field(gt=0.0, le=3600.0)] = 300.0
-    mode: RunMode = "inprocess"
+    """What one trial runs: every service builds its core from it (the command line's trial
+    flags are generated from these fields and their descriptions)."""
+
+    trial_id: Annotated[
+        str, Field(min_length=1, max_length=64, description="trial id (letters, digits, _ . -)")
+    ] = "trial"
+    track: Annotated[
+        str, Field(max_length=32, description="1..6, gen:SEED or gen:SEED:LENGTH_M")
+    ] = "1"
+    driver: DriverKind = Field(default="preview", description="who steers")
+    autonomy: AutonomyKind = Field(default="geometric", description="the autonomy's planner")
+    consolidation: Consolidation = Field(
+        default="none", description="control consolidation (spec section 2: Eq. 3.1, 3.2, 3.4)"
+    )
+    speed: SpeedMode = Field(
+        default="low", description="speed limit (spec section 4: Eq. 4.2, 4.3)"
+    )
+    bias_m: Annotated[
+        float, Field(ge=-5.0, le=5.0, description="the autonomy's perception bias, m (left +)")
+    ] = 0.0
+    workload: Annotated[str, Field(max_length=32, description="known:W (0..100) or estimator")] = (
+        "known:50"
+    )
+    obstacles: bool = Field(default=True, description="obstacles on the centre line")
+    obstacle_count: Annotated[int, Field(ge=0, le=50, description="obstacles per track")] = 4
+    seed: Annotated[int, Field(ge=0, description="the trial's random seed")] = 0
+    urgency: Urgency = Field(
+        default="none", description="surveillance task pace (1.5 s high, 6.5 s low)"
+    )
+    pace_schedule: Annotated[
+        list[Urgency],
+        Field(max_length=8, description="urgency per part of the track, e.g. high,low"),
+    ] = Field(default_factory=list)
+    refresh_hz: Annotated[
+        float, Field(gt=0.0, le=240.0, description="driving display refresh rate, Hz")
+    ] = 20.0
+    participant_seed: Annotated[
+        int, Field(ge=0, description="the simulated participant's seed")
+    ] = 0
+    population: Annotated[
+        str, Field(max_length=32, description="the simulated participant's population")
+    ] = "default"
+    max_time_s: Annotated[
+        float, Field(gt=0.0, le=3600.0, description="the longest a trial runs, s")
+    ] = 300.0
+    mode: RunMode = Field(default="inprocess", description="run mode")
     #: the surveillance task alone, no vehicle (its training phase): the participant at the
     #: station with the wheel's paddles and the surveillance screen, the schedule over max_time_s
-    task_only: bool = False
+    task_only: bool = Field(default=False, description="the surveillance task alone, no vehicle")
     #: monotonic epoch (ns) of t_sim = 0 in real-time mode; set by the launcher
-    t0_mono_ns: Annotated[int, Field(ge=0)] = 0
+    t0_mono_ns: Annotated[int, Field(ge=0, description="real-time epoch, ns (the runner's)")] = 0
 
     @field_validator("trial_id")
     @classmethod

@@ -6,6 +6,7 @@ masc bench bus       client -> router -> client round trip at 100 Hz, p50/p99/ma
 masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process shell on the bus
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
+masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
 masc bench all       plant, trial, bus, arbiter
 """
 
@@ -161,6 +162,56 @@ def bench_arbiter(seconds: float = 10.0) -> dict:
     }
 
 
+def bench_next_trial(attempts: int = 5, seconds: float = 4.0) -> dict:
+    """Back-to-back attempts on a running all-in-one deployment (long-lived services, the
+    recorder), as a session runs them: per attempt, from the runner's prepare (the
+    experimenter's click) to every core ready, to the trial epoch, to the first vehicle state in
+    the log, and from the end of one attempt to the recorder's report."""
+    from masc.lab.processes import PROCESSES
+    from masc.lab.realtime import RealtimeExecutor
+    from masc.runtime.bus import Bus, free_port, open_session
+    from masc.runtime.launcher import Launcher, load_profile
+    from masc.runtime.mcaplog import read_log
+    from schemas import AttemptInfo, TrialConfig
+
+    prof = load_profile("all-in-one")
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        launcher = Launcher(prof, PROCESSES, None, out, "realtime", free_port(),
+                            {"recorder": ["--data", str(out)]})  # fmt: skip
+        launcher.start()
+        ready, first_state, report = [], [], []
+        try:
+            with open_session(launcher.bus_args) as session:
+                bus = Bus(session, "runner", "")
+                ex = RealtimeExecutor(bus, prof, PROCESSES, out, supervisor=launcher,
+                                      ready_timeout_s=120.0)  # fmt: skip
+                for k in range(attempts + 1):  # the first one waits for the processes to start
+                    cfg = TrialConfig(trial_id=f"bench-{k}", driver="preview",
+                                      autonomy="geometric", max_time_s=seconds)  # fmt: skip
+                    res = ex.run(cfg, AttemptInfo(log_dir=f"bench-{k}"))
+                    if k == 0:
+                        continue
+                    tm = res.times
+                    t_log = next(
+                        t for key, _m, t in read_log(out / f"bench-{k}" / "trial.mcap",
+                                                     ["vehicle/state"])
+                    )  # fmt: skip
+                    ready.append(tm["ready"] - tm["prepare"])
+                    first_state.append(tm["start"] + t_log / 1e9 - tm["prepare"])
+                    report.append(tm["report"] - tm["end"])
+                bus.close()
+        finally:
+            launcher.stop()
+    return {
+        "next_trial_ready_s_median": round(float(np.median(ready)), 3),
+        "next_trial_first_state_s_median": round(float(np.median(first_state)), 3),
+        "next_trial_first_state_s_max": round(float(np.max(first_state)), 3),
+        "attempt_end_to_report_s_median": round(float(np.median(report)), 3),
+        "attempts": attempts,
+    }
+
+
 def run_bench(name: str, a) -> dict:
     if name == "plant":
         from services.vehicle.bench import bench_plant
@@ -179,7 +230,9 @@ def run_bench(name: str, a) -> dict:
     if name == "workload":
         from masc.lab.workload_cli import bench
 
-        return bench(json=False)
+        return bench()
+    if name == "next-trial":
+        return bench_next_trial()
     if name == "all":
         out: dict = {}
         for n in ("plant", "trial", "bus", "arbiter"):

@@ -10,37 +10,24 @@ from pathlib import Path
 
 from pydantic import ValidationError
 
+from masc.lab.cliargs import add_model_args, model_values
 from schemas import TrialConfig
 from schemas.trial import AutonomyKind, task_urgency
 
 
 def _trial_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--track", default="1", help="1..6 or gen:SEED")
-    p.add_argument("--driver", choices=["hands-off", "preview", "model"], default="preview")
-    p.add_argument("--autonomy", choices=["nmpc", "geometric"], default=None)
-    p.add_argument(
-        "--consolidation",
-        choices=["none", "adaptive", "torque-adaptive", "modified"],
-        default="none",
+    """The trial flags: one per TrialConfig field (masc.lab.cliargs), the output folder, the
+    deployment profile of a real-time trial, tuning settings."""
+    add_model_args(
+        p,
+        TrialConfig,
+        exclude={"t0_mono_ns", "task_only"},
+        defaults={"trial_id": None, "autonomy": None},
     )
-    p.add_argument(
-        "--speed", choices=["low", "high", "constant", "adaptive", "torque-adaptive"], default="low"
-    )
-    p.add_argument("--bias-m", type=float, default=0.0)
-    p.add_argument("--workload", default="known:50", help="known:W or estimator")
-    p.add_argument("--obstacles", dest="obstacles", action="store_true", default=True)
-    p.add_argument("--no-obstacles", dest="obstacles", action="store_false")
-    p.add_argument("--obstacle-count", type=int, default=4)
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--urgency", choices=["none", "low", "high"], default="none")
-    p.add_argument("--pace-schedule", default="", help="e.g. high,low for the two track halves")
-    p.add_argument("--refresh-hz", type=float, default=20.0)
-    p.add_argument("--participant-seed", type=int, default=0)
-    p.add_argument("--population", default="default")
-    p.add_argument("--max-time-s", type=float, default=300.0)
-    p.add_argument("--mode", choices=["inprocess", "lockstep", "realtime"], default="inprocess")
-    p.add_argument("--trial-id", default=None)
     p.add_argument("--out", default=None, help="output folder (default runs/<trial-id>)")
+    p.add_argument(
+        "--profile", default="all-in-one", help="deployment profile of a real-time trial"
+    )
     add_settings_arg(p)
 
 
@@ -77,29 +64,11 @@ def default_autonomy() -> AutonomyKind:
 
 
 def config_from_args(a: argparse.Namespace) -> TrialConfig:
-    trial_id = a.trial_id or time.strftime("trial-%Y%m%d-%H%M%S")
-    sched = [s for s in a.pace_schedule.split(",") if s] if a.pace_schedule else []
-    urgency = task_urgency(a.urgency, sched)
-    return TrialConfig(
-        trial_id=trial_id,
-        track=str(a.track),
-        driver=a.driver,
-        autonomy=a.autonomy or default_autonomy(),
-        consolidation=a.consolidation,
-        speed=a.speed,
-        bias_m=a.bias_m,
-        workload=a.workload,
-        obstacles=a.obstacles,
-        obstacle_count=a.obstacle_count,
-        seed=a.seed,
-        urgency=urgency,
-        pace_schedule=sched,
-        refresh_hz=a.refresh_hz,
-        participant_seed=a.participant_seed,
-        population=a.population,
-        max_time_s=a.max_time_s,
-        mode=a.mode,
-    )
+    fields = model_values(a, TrialConfig)
+    fields.setdefault("trial_id", time.strftime("trial-%Y%m%d-%H%M%S"))
+    fields.setdefault("autonomy", default_autonomy())
+    fields["urgency"] = task_urgency(fields.get("urgency", "none"), fields.get("pace_schedule", []))
+    return TrialConfig(**fields)
 
 
 class Progress:
@@ -144,8 +113,11 @@ def cmd_trial(a: argparse.Namespace) -> int:
         )
         return 2
     out = Path(a.out or Path("runs") / cfg.trial_id)
+    if (out / "trial.mcap").exists():
+        print(f"masc trial: {out / 'trial.mcap'} exists: choose another --out", file=sys.stderr)
+        return 2
     prog = Progress(cfg.max_time_s, f"{cfg.mode} trial {cfg.trial_id}")
-    res = run_trial(cfg, out, prog)
+    res = run_trial(cfg, out, prog, profile=a.profile)
     prog.done()
     print(json.dumps(res.metrics, indent=2, sort_keys=True))
     print(
@@ -227,56 +199,72 @@ def cmd_bench(a: argparse.Namespace) -> int:
     return 0
 
 
-# Sub-commands whose argument parsing lives with their module: `masc NAME ...` -> module.main(argv)
-DELEGATED = {
-    "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
-    "demo": ("masc.lab.demo", "main", "a short session in real time through the service"),
-    "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
-    "serve": ("services.experimenter_api.main", "main", "the experimenter service (HTTP)"),
-    "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
-    "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
-    "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
-}
-
-
-def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="masc", description=__doc__)
-    sub = ap.add_subparsers(dest="cmd", required=True)
-
-    p = sub.add_parser("trial", help="run one trial")
+def trial_main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(prog="masc trial", description="run one trial")
     _trial_args(p)
-    p.set_defaults(func=cmd_trial)
+    return cmd_trial(p.parse_args(argv))
 
-    p = sub.add_parser("up", help="start a deployment profile and supervise it")
+
+def up_main(argv: list[str]) -> int:
+    p = argparse.ArgumentParser(
+        prog="masc up", description="start a deployment profile and supervise it"
+    )
     p.add_argument("--profile", default="all-in-one")
     p.add_argument("--port", type=int, default=None, help="the router's port")
     p.add_argument("--workdir", default="runs/up", help="the processes' own logs")
     p.add_argument("--data", default="runs/lab", help="where the recorder writes attempts")
     p.add_argument("--host", default=None, help="start only this host's processes of the profile")
-    p.set_defaults(func=cmd_up)
+    return cmd_up(p.parse_args(argv))
 
-    for name, (_, _, help_text) in DELEGATED.items():
-        sub.add_parser(name, help=help_text, add_help=False)
 
-    p = sub.add_parser("bench", help="print benchmark figures")
-    p.add_argument("name", help="plant | trial | bus | arbiter | all (and others as listed)")
-    p.add_argument("--json", action="store_true")
+def bench_main(argv: list[str]) -> int:
+    from masc.lab.bench import __doc__ as bench_doc
+
+    p = argparse.ArgumentParser(
+        prog="masc bench",
+        description=bench_doc,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("name", help="which benchmark (listed above)")
+    p.add_argument("--json", action="store_true", help="one JSON object on stdout")
     p.add_argument("--backend", default="ipopt")
     p.add_argument("--solves", type=int, default=200)
-    p.set_defaults(func=cmd_bench)
-    return ap
+    return cmd_bench(p.parse_args(argv))
+
+
+#: Every subcommand: `masc NAME ...` -> module.function(argv); each parses its own flags.
+COMMANDS: dict[str, tuple[str, str, str]] = {
+    "trial": ("masc.lab.cli", "trial_main", "run one trial (in-process, lockstep or real time)"),
+    "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
+    "demo": ("masc.lab.demo", "main", "a short session in real time through the service"),
+    "serve": ("services.experimenter_api.main", "main", "the experimenter service (HTTP)"),
+    "up": ("masc.lab.cli", "up_main", "start a deployment profile and supervise it"),
+    "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
+    "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
+    "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
+    "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
+    "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
+}
+
+
+def usage() -> str:
+    lines = ["usage: masc COMMAND [options]   (masc COMMAND --help for its options)", ""]
+    lines += [f"  {name:9s} {help_text}" for name, (_, _, help_text) in COMMANDS.items()]
+    return "\n".join(lines)
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in DELEGATED:
-        import importlib
+    import importlib
 
-        mod, fn, _ = DELEGATED[argv[0]]
-        return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
-    ap = build_parser()
-    a = ap.parse_args(argv)
-    return int(a.func(a) or 0)
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or argv[0] in ("-h", "--help"):
+        print(usage())
+        return 0 if argv else 2
+    if argv[0] not in COMMANDS:
+        print(f"masc: unknown command {argv[0]!r}\n{usage()}", file=sys.stderr)
+        return 2
+    mod, fn, _ = COMMANDS[argv[0]]
+    return int(getattr(importlib.import_module(mod), fn)(argv[1:]) or 0)
 
 
 if __name__ == "__main__":

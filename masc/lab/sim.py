@@ -43,6 +43,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from masc.lab.cliargs import choices_of
 from masc.lab.runner import (
     InProcessExecutor,
     Journal,
@@ -54,6 +55,7 @@ from masc.lab.runner import (
 from masc.lab.session import Session, TrialDue, attempt_dir
 from masc.lab.studies import Study, StudyError, load_study, participant_label
 from masc.runtime.config import settings
+from schemas import TrialConfig
 
 
 @dataclass(frozen=True)
@@ -304,7 +306,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     ap.add_argument(
         "--autonomy",
-        choices=["nmpc", "geometric"],
+        choices=choices_of(TrialConfig, "autonomy"),
         default=None,
         help="override the study's autonomy",
     )

@@ -253,13 +253,18 @@ def run_realtime(
 
 
 def run_trial(
-    cfg: TrialConfig, out: Path, progress: Callable[[float], None] | None = None
+    cfg: TrialConfig,
+    out: Path,
+    progress: Callable[[float], None] | None = None,
+    profile: str = "all-in-one",
 ) -> TrialResult:
+    """One trial in the configuration's run mode (`profile`: the deployment of a real-time or
+    lockstep trial, e.g. lab-g29 for a person on the G29 with `driver=human`)."""
     if cfg.mode == "inprocess":
         return run_inprocess(cfg, out, progress)
     if cfg.mode == "lockstep":
-        return run_lockstep(cfg, out, progress)
-    return run_realtime(cfg, out, progress)
+        return run_lockstep(cfg, out, progress, profile=profile)
+    return run_realtime(cfg, out, progress, profile=profile)
 
 
 __all__ = ["TrialResult", "free_port", "run_inprocess", "run_lockstep", "run_realtime", "run_trial"]

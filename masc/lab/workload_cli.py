@@ -1,5 +1,5 @@
 """Entry points: `masc workload train|evaluate ...` (`main(argv)`) and `masc bench workload`
-(`bench(json)`).
+(`bench()`).
 
   masc workload train (--sessions MANIFEST.yaml | --simulated [--participants N] [--seed S])
                       [--out FILE]
@@ -90,7 +90,7 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def bench(json: bool = False, updates: int = 600, participants: int = 4, seed: int = 7) -> dict:
+def bench(updates: int = 600, participants: int = 4, seed: int = 7) -> dict:
     """Update latency of WorkloadCore.step at 10 Hz on a simulated gaze stream (3 new samples per
     update, full 4 s window, every model active). Trains a small simulated bundle first."""
     params = load_workload_params()
@@ -132,14 +132,6 @@ def bench(json: bool = False, updates: int = 600, participants: int = 4, seed: i
         "goal_p99_ms": 5.0,
         "states": states,
     }
-    if json:
-        print(jsonlib.dumps(res))
-    else:
-        print(
-            f"workload update latency over {res['updates']} updates at {res['rate_hz']:.0f} Hz: "
-            f"p50 {res['p50_ms']:.3f} ms, p99 {res['p99_ms']:.3f} ms, max {res['max_ms']:.3f} ms "
-            f"(goal p99 <= 5 ms); states {states}"
-        )
     return res
 
 
