@@ -11,4 +11,3 @@ preview:
   avoid_ramp_in_m: 50.0          # station distance over which the offset builds up before it
   avoid_hold_after_m: 8.0        # offset held after passing the obstacle
   avoid_ramp_out_m: 35.0         # distance to return to the centre line
-  vehicle_half_width_m: 1.1

@@ -42,7 +42,6 @@ fusion:
   evidence_weight: 0.1
 
 output:
-  period_s: 0.1                      # 10 Hz output (spec section 1)
   smoothing_s: 1.0                   # 1 s moving average (spec section 1)
   # The published w "is the moving average of a binary classification" (spec section 1):
   # "decision": each update's class (moderate -> w_moderate, high -> w_high), then averaged;

@@ -15,6 +15,7 @@ import math
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
 from schemas import (
+    TOPICS,
     ArbiterOutput,
     AutonomyPlan,
     TrialConfig,
@@ -74,7 +75,7 @@ class SteeringPid:
 
 class ArbiterCore(Core):
     name = "arbiter"
-    period_s = 0.01
+    period_s = TOPICS["wheel/command"].period_s  # the rate of its output (topic table)
     inputs = ("wheel/state", "autonomy/plan", "workload/estimate")
     outputs = ("wheel/command", "arbiter/output")
 

@@ -20,14 +20,14 @@ The class is pure: no clock, no bus; all constants come from ``config/speed_limi
 from __future__ import annotations
 
 import math
-from typing import Annotated, Literal
+from typing import Annotated, get_args
 
 from pydantic import BaseModel, ConfigDict, Field
 
 from masc.runtime.config import load_params
+from schemas.autonomy import SpeedMode
 
-SpeedMode = Literal["low", "high", "constant", "adaptive", "torque-adaptive"]
-MODES: tuple[str, ...] = ("low", "high", "constant", "adaptive", "torque-adaptive")
+MODES: tuple[str, ...] = get_args(SpeedMode)
 
 Pos = Annotated[float, Field(gt=0.0)]
 

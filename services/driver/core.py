@@ -16,7 +16,7 @@ from pydantic import Field
 
 from masc.runtime.config import Params, load_params
 from masc.runtime.core import Core, Inputs, Output
-from schemas import HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
+from schemas import TOPICS, HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
 from world.steering import SteeringParams
 from world.track import Track, lane_change_offset, load_track
 
@@ -33,7 +33,6 @@ class PreviewParams(Params):
     avoid_ramp_in_m: float = Field(gt=0)
     avoid_hold_after_m: float = Field(ge=0)
     avoid_ramp_out_m: float = Field(gt=0)
-    vehicle_half_width_m: float = Field(gt=0)
 
 
 class DriverParams(Params):
@@ -42,7 +41,7 @@ class DriverParams(Params):
 
 class DriverCore(Core):
     name = "driver"
-    period_s = 0.01
+    period_s = TOPICS["driver/torque"].period_s  # the rate of its output (topic table)
     inputs = ("vehicle/state", "wheel/state")
     outputs = ("driver/torque",)
 

@@ -23,6 +23,7 @@ import numpy as np
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
 from schemas import (
+    TOPICS,
     GazeSample,
     HumanTorque,
     SurveillanceResponse,
@@ -36,6 +37,7 @@ from schemas import (
 from schemas.survey import ParticipantReport
 from world.steering import SteeringParams
 from world.track import Track, load_track
+from world.vehicle import vehicle_footprint
 
 from .attention import Attention
 from .experience import Experience, LoadModel, answer_surveys
@@ -44,10 +46,8 @@ from .params import Individual, ParticipantParams, load_participant_params
 from .perception import DisplayView, Frame
 from .steering import Arm, TwoPointSteering
 
-EYE_RATE_HZ = 30.0  # eye tracker rate (spec section 1: Tobii Pro Glasses 2 at 30 Hz)
-#: Half width of the vehicle (m) for noticing its own obstacle hits on the display: the preview
-#: driver's figure (config/driver.yaml vehicle_half_width_m).
-VEHICLE_HALF_WIDTH_M = 1.1
+#: its eye tracker's rate: the gaze topic's (spec section 1: Tobii Pro Glasses 2 at 30 Hz)
+EYE_RATE_HZ = TOPICS["eyes/gaze"].rate_hz
 
 # Purpose tags of the per-trial random streams.
 _MOTOR, _ATTENTION, _SURVEY, _EYES = 1, 2, 3, 4
@@ -59,7 +59,7 @@ def _stream(cfg: TrialConfig, tag: int) -> np.random.Generator:
 
 class ParticipantCore(Core):
     name = "driver"
-    period_s = 0.01
+    period_s = TOPICS["driver/torque"].period_s  # the rate of its output (topic table)
     inputs = ("vehicle/state", "wheel/state", "surveillance/set", "surveillance/screen")
     outputs = ("driver/torque", "eyes/gaze", "surveillance/response", "participant/report")
 
@@ -71,6 +71,8 @@ class ParticipantCore(Core):
         track: Track | None = None,
     ) -> None:
         self.cfg = cfg
+        # its own car's half width, for noticing a hit on the display
+        self.half_width_m = 0.5 * vehicle_footprint().width_m
         self.p = params or load_participant_params()
         self.ind = individual or Individual.draw(self.p, cfg.population, cfg.participant_seed)
         self.steer_geom = load_params("steering", SteeringParams)
@@ -131,7 +133,7 @@ class ParticipantCore(Core):
             self._passed.add(k)
             # Lateral clearance of the first frame past it (a choppy display shows no closer one).
             _, lat, _ = self.track.project(f.x_m, f.y_m, f.s_m)
-            if abs(lat) < self.track.obstacle_radius_m + VEHICLE_HALF_WIDTH_M:
+            if abs(lat) < self.track.obstacle_radius_m + self.half_width_m:
                 self.exp.obstacles_hit += 1
 
     def _defer(self, f: Frame | None, t_s: float) -> bool:

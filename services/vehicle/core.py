@@ -15,7 +15,7 @@ import numpy as np
 
 import schemas
 from masc.runtime.core import Core, Inputs, Output
-from schemas import AutonomyPlan, VehicleEvent, VehicleState, WheelState
+from schemas import TOPICS, AutonomyPlan, VehicleEvent, VehicleState, WheelState
 from world.track import Track, load_track
 
 from . import model as vm
@@ -35,7 +35,7 @@ def _polyval(coeffs: list[float], x: float) -> float:
 
 class VehicleCore(Core):
     name = "vehicle"
-    period_s = 0.01
+    period_s = TOPICS["vehicle/state"].period_s  # the rate of its output (topic table)
     inputs = ("wheel/state", "autonomy/plan")
     outputs = ("vehicle/state", "vehicle/event")
 

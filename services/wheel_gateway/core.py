@@ -17,7 +17,7 @@ from typing import Any
 
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
-from schemas import HumanTorque, TrialConfig, WheelCommand, WheelState, unstamped
+from schemas import TOPICS, HumanTorque, TrialConfig, WheelCommand, WheelState, unstamped
 
 from .backends import SimulatedWheelBackend, WheelBackend, WheelReading
 from .envelope import EnvelopeStatus, TorqueEnvelope
@@ -39,7 +39,7 @@ def _bounded(x: float, lim: float) -> tuple[float, bool]:
 
 class WheelGatewayCore(Core):
     name = "wheel_gateway"
-    period_s = 0.01
+    period_s = TOPICS["wheel/state"].period_s  # the rate of its output (topic table)
     inputs = ("wheel/command", "driver/torque")
     outputs = ("wheel/state",)
 

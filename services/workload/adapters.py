@@ -558,7 +558,7 @@ class EyesCore(Core):
     converts, so the same shell runs it like any other service."""
 
     name = "eyes"
-    period_s = 1.0 / 30.0
+    period_s = TOPICS["eyes/gaze"].period_s  # the rate of its output (topic table)
     inputs = ()
 
     def __init__(self, link: TrackerLink) -> None:

@@ -10,7 +10,7 @@ is true only in state `ok`; consumers use their fallbacks otherwise.
 from __future__ import annotations
 
 from masc.runtime.core import Core, Inputs, Output
-from schemas import TrialConfig, unstamped
+from schemas import TOPICS, TrialConfig, unstamped
 from schemas.workload import GazeSample, WorkloadEstimate
 from world.screen import ScreenLayout, load_layout
 
@@ -25,7 +25,7 @@ OUT = "workload/estimate"
 
 class WorkloadCore(Core):
     name = "workload"
-    period_s = 0.1
+    period_s = TOPICS["workload/estimate"].period_s  # the rate of its output (topic table)
     inputs = (GAZE,)
     outputs = (OUT,)
 
@@ -40,7 +40,6 @@ class WorkloadCore(Core):
         self.trial = trial
         self.params = params or load_workload_params()
         self.layout = layout or load_layout()
-        self.period_s = self.params.output.period_s
         self.deadlines = {GAZE: self.params.output.stale_after_s}
         self.est = WorkloadEstimator(bundle, self.params, self.layout, baseline=baseline)
         self.last: EstimateData | None = None

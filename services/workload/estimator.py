@@ -1,6 +1,6 @@
 """Online workload estimator: gaze samples in, w / e / state out at 10 Hz (pure, no I/O).
 
-Per update (every `output.period_s`):
+Per update (every `PERIOD_S`, the rate of `workload/estimate`):
 
 1. features of the last 4 s of samples (features.py);
 2. each model's calibrated P(high) and their fused window log-odds (models.py);
@@ -32,7 +32,7 @@ from world.screen import ScreenLayout
 
 from .features import GazeBuffer, PupilBaseline, WindowFeatures, window_features
 from .models import ModelBundle, logit, sigmoid
-from .params import WorkloadParams
+from .params import PERIOD_S, WorkloadParams
 
 
 @dataclass
@@ -65,9 +65,9 @@ class WorkloadEstimator:
         self.n_window = round(self.fp.window_s * self.fp.sample_rate_hz)
         self.buf = GazeBuffer(self.n_window + 8)
         fu = params.fusion
-        self._switch = 1.0 - math.exp(-fu.switch_rate_per_s * self.op.period_s)
+        self._switch = 1.0 - math.exp(-fu.switch_rate_per_s * PERIOD_S)
         self._post = fu.prior_high
-        k = max(1, round(self.op.smoothing_s / self.op.period_s))
+        k = max(1, round(self.op.smoothing_s / PERIOD_S))
         self._w_hist: deque[float] = deque(maxlen=k)
         self._e_hist: deque[float] = deque(maxlen=k)
         self._filled = False

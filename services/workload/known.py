@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from masc.runtime.core import Core, Inputs, Output
-from schemas import TrialConfig, WorkloadEstimate, unstamped
+from schemas import TOPICS, TrialConfig, WorkloadEstimate, unstamped
 
 
 class KnownWorkloadCore(Core):
     """Publishes a constant w (and eyes-on-road e = 1) at 10 Hz with state `ok`."""
 
     name = "workload"
-    period_s = 0.1
+    period_s = TOPICS["workload/estimate"].period_s  # the rate of its output (topic table)
     inputs = ()
     outputs = ("workload/estimate",)
 

@@ -9,6 +9,7 @@ from typing import Annotated, Literal
 from pydantic import Field
 
 from masc.runtime.config import Params, load_params
+from schemas import TOPICS
 
 Pos = Annotated[float, Field(gt=0.0)]
 NonNeg = Annotated[float, Field(ge=0.0)]
@@ -47,8 +48,12 @@ class FusionParams(Params):
     evidence_weight: Annotated[float, Field(gt=0.0, le=1.0)]
 
 
+#: the estimate's period: the rate of `workload/estimate` in the topic table (10 Hz, spec
+#: section 1: down-sampled to 10 Hz)
+PERIOD_S = TOPICS["workload/estimate"].period_s
+
+
 class OutputParams(Params):
-    period_s: Pos
     smoothing_s: Pos
     w_mapping: Literal["decision", "probability"]
     w_moderate: Annotated[float, Field(ge=0.0, le=100.0)]

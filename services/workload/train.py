@@ -39,7 +39,7 @@ from .models import (
     logit,
     model_input,
 )
-from .params import WorkloadParams, feature_hash, load_workload_params
+from .params import PERIOD_S, WorkloadParams, feature_hash, load_workload_params
 
 LABELS = {"low": 0, "high": 1}
 
@@ -325,7 +325,7 @@ def run_estimator(
 ) -> list[tuple[float, Any]]:
     """Run the online estimator over one session at the output rate; (t, EstimateData) list."""
     est = WorkloadEstimator(bundle, params, layout, baseline=sess.baseline)
-    period = params.output.period_s
+    period = PERIOD_S
     out = []
     samples = sess.samples
     i = 0
