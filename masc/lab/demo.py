@@ -11,7 +11,7 @@ person's would: from what it experienced (`participant/report`), through the sam
 as in silico. When the session is done it leaves, under --out: trials.csv, surveys.csv, the
 service's store and every attempt's log (logs/<participant>/<trial>/trial.mcap, metrics.json).
 
-    masc demo [--out runs/demo] [--study demo] [--port 8000] [--seed 0]
+    masc demo [--out DIR] [--study demo] [--port N] [--seed 0]
 """
 
 from __future__ import annotations
@@ -179,11 +179,12 @@ def run(a: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="masc demo", description=__doc__.split("\n")[0])
-    ap.add_argument("--out", default="runs/demo")
+    ap.add_argument("--out", default=None, help="output folder (default runs/demo-<date-time>)")
     ap.add_argument("--study", default="demo")
     ap.add_argument("--port", type=int, default=0, help="the service's port (default: a free one)")
     ap.add_argument("--seed", type=int, default=0)
     a = ap.parse_args(argv)
+    a.out = a.out or time.strftime("runs/demo-%Y%m%d-%H%M%S")
     os.environ.setdefault("PYTHONUNBUFFERED", "1")
     return run(a)
 
