@@ -25,7 +25,7 @@ session:
   # the simulated eye tracker needs no calibration; the estimator measures the pupil baseline
   # in the trial (config/workload.yaml output.baseline_in_trial_s)
   eye_setup: "no"
-  expected_minutes: 4
+  expected_minutes: 21   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 notes: >-
-  Runs in real time (about four minutes): every module its own process, the recorder writing each
+  With the simulated participant `make demo` takes about 2.5 minutes in real time: every module its own process, the recorder writing each
   attempt, the experimenter service persisting the session.

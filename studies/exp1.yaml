@@ -28,6 +28,8 @@ surveys: [workload_scale, trust_scale]
 restart: {on_obstacle_hit: true, max_restarts: 3}
 # Five driving-only trials of ~2.5 min: 20 Hz non-adaptive unbiased; then at 2.5 Hz:
 # non-adaptive unbiased, adaptive biased, adaptive unbiased, non-adaptive biased.
+session:
+  expected_minutes: 58   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "20hz none unbiased", max_time_s: 150, set: {refresh_hz: 20.0, workload: "known:50", consolidation: none, bias_m: 0.0}}
   - {label: "2.5hz none unbiased", max_time_s: 150, set: {refresh_hz: 2.5, workload: "known:100", consolidation: none, bias_m: 0.0}}

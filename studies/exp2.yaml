@@ -22,6 +22,8 @@ tracks: ["1", "2", "3", "4"]
 surveys: [workload_scale, trust_scale, jian_trust]
 restart: {on_obstacle_hit: true, max_restarts: 3}
 # Two driving-only trials (~1.5 min each), three surveillance-only trials (~60 s), four combined.
+session:
+  expected_minutes: 59   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "drive none", max_time_s: 90, set: {consolidation: none, urgency: none}}
   - {label: "drive modified", max_time_s: 90, set: {consolidation: modified, urgency: none}}

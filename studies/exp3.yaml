@@ -21,6 +21,8 @@ surveys: [nasa_tlx]
 restart: {on_obstacle_hit: true, max_restarts: 3}
 # Driving-only with each autonomy (low ~4-5 min, high ~2-3 min); one surveillance-only trial
 # (low ~1 min, then high ~2 min); then combined trials (first minute low urgency, rest high).
+session:
+  expected_minutes: 47   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "drive low", max_time_s: 270, set: {speed: low, urgency: none}}
   - {label: "drive high", max_time_s: 150, set: {speed: high, urgency: none}}

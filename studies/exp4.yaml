@@ -20,6 +20,8 @@ latin_square: {size: 6, balance: williams}
 tracks: ["1", "2", "3", "4", "5", "6"]
 surveys: [nasa_tlx]
 restart: {on_obstacle_hit: true, max_restarts: 3}
+session:
+  expected_minutes: 66   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "drive low", max_time_s: 270, set: {speed: low, urgency: none}}
   - {label: "drive high", max_time_s: 150, set: {speed: high, urgency: none}}

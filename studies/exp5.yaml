@@ -29,6 +29,8 @@ tracks: ["gen:101", "gen:102", "gen:103", "gen:104", "gen:105", "gen:106",
 surveys: [nasa_tlx]
 restart: {on_obstacle_hit: true, max_restarts: 3}
 # As Experiments 3-4; the last training trial uses the adaptive consolidation.
+session:
+  expected_minutes: 89   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "drive low", max_time_s: 270, set: {speed: low, urgency: none, consolidation: none}}
   - {label: "drive high", max_time_s: 150, set: {speed: high, urgency: none, consolidation: none}}

@@ -20,6 +20,8 @@ latin_square: {size: 4, balance: williams}
 tracks: ["1", "2", "3", "4"]
 surveys: []
 restart: {on_obstacle_hit: true, max_restarts: 3}
+session:
+  expected_minutes: 40   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "20hz none unbiased", max_time_s: 150, set: {refresh_hz: 20.0, workload: "known:50", consolidation: none, bias_m: 0.0}}
   - {label: "2.5hz none unbiased", max_time_s: 150, set: {consolidation: none, bias_m: 0.0}}

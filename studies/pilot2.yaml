@@ -15,6 +15,8 @@ latin_square: {size: 2, balance: williams}
 tracks: ["1", "2"]
 surveys: [nasa_tlx]
 restart: {on_obstacle_hit: true, max_restarts: 3}
+session:
+  expected_minutes: 36   # a session with a person (masc.lab.studies.Study.estimated_minutes)
 training:
   - {label: "drive adaptive", max_time_s: 120, set: {speed: adaptive, urgency: none}}
   - {label: "surveillance low then high", kind: surveillance-only, max_time_s: 180, set: {urgency: none, pace_schedule: [low, high, high]}}

@@ -272,6 +272,35 @@ class Study(_S):
         fields = {**self.base, **tt.set, "max_time_s": tt.max_time_s, "track": track, **extra}
         return _validated(fields)
 
+    # -- duration -------------------------------------------------------------------------------
+
+    def estimated_minutes(self) -> float:
+        """A session's length for planning people's time: 10 min for consent, demographics and
+        the wheel set-up (+5 with the eye tracker), 1 min per sickness questionnaire, each
+        training trial's length plus 0.5 min, each trial's drive (track length at its speed:
+        12.5, 22.5 or about 15 m/s) plus 0.5 min and its surveys (NASA-TLX 1.5 min with the
+        pairwise comparisons 3, a scale 0.5, the Jian checklist 1.5; per half twice), 3 min per
+        break, and 10 % for restarts."""
+        from world.track import load_track
+
+        ss = self.session
+        cfgs = [self.trial_config(c, i) for i, c in enumerate(self.condition_ids)]
+        est = any(c.workload == "estimator" for c in cfgs)
+        m = 10.0 + (5.0 if ss.eye_setup == "yes" or (ss.eye_setup == "auto" and est) else 0.0)
+        m += float(ss.ssq.before) + float(ss.ssq.after)
+        m += sum(tt.max_time_s / 60.0 + 0.5 for tt in self.training)
+        per = {"nasa_tlx": 3.0 if self.tlx_pairwise else 1.5, "jian_trust": 1.5}
+        surveys = sum(per.get(s, 0.5) for s in self.surveys)
+        surveys += 2 * sum(per.get(s, 0.5) for s in self.surveys_per_half)
+        speed = {"low": 12.5, "high": 22.5}
+        for c in cfgs:
+            length = load_track(c.track, c.obstacles, c.obstacle_count).length_m
+            drive = min(c.max_time_s, length / speed.get(c.speed, 15.0) + 10.0) / 60.0
+            m += drive + 0.5 + surveys
+        if ss.break_every:
+            m += 3.0 * ((len(cfgs) - 1) // ss.break_every)
+        return 1.1 * m
+
     # -- counterbalancing ---------------------------------------------------------------------
 
     def square(self) -> list[list[int]]:

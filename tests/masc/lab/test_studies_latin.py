@@ -150,3 +150,11 @@ def test_unknown_study_names_the_presets() -> None:
     with pytest.raises(S.StudyError, match="presets are"):
         S.load_study("exp99")
     assert S.main(["schedule", "exp99"]) == 2
+
+
+def test_each_preset_states_its_session_length():
+    for name in S.list_studies():
+        st = S.load_study(name)
+        stated = st.session.expected_minutes
+        assert stated is not None, name
+        assert abs(stated - st.estimated_minutes()) <= 0.2 * stated, name
