@@ -4,6 +4,7 @@ from .arbiter import ArbiterOutput, Consolidation
 from .autonomy import AutonomyPlan, SpeedLimit, SpeedMode
 from .base import MAX_PAYLOAD_BYTES, Header, Message, unstamped
 from .codec import Rejected, SeqCheck, decode, encode, json_schema
+from .display import DisplayStatus
 from .surveillance import (
     SurveillanceOutcome,
     SurveillanceResponse,
@@ -24,6 +25,7 @@ __all__ = [
     "AutonomyPlan",
     "ClockTick",
     "Consolidation",
+    "DisplayStatus",
     "GazeSample",
     "Header",
     "HumanTorque",

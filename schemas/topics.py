@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from .arbiter import ArbiterOutput
 from .autonomy import AutonomyPlan, SpeedLimit
 from .base import Message
+from .display import DisplayStatus
 from .surveillance import (
     SurveillanceOutcome,
     SurveillanceResponse,
@@ -55,7 +56,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("vehicle/event", VehicleEvent, 0.0, True, ("vehicle",)),
         _T("wheel/state", WheelState, 100.0, True, ("wheel_gateway",), deadline_s=0.05),
         _T("wheel/command", WheelCommand, 100.0, True, ("arbiter",), deadline_s=0.05),
-        _T("driver/torque", HumanTorque, 100.0, True, ("driver",), deadline_s=0.05),
+        _T("driver/torque", HumanTorque, 100.0, True, ("driver", "display"), deadline_s=0.05),
         _T("arbiter/output", ArbiterOutput, 100.0, True, ("arbiter",)),
         _T("autonomy/plan", AutonomyPlan, 10.0, True, ("autonomy",), deadline_s=3.0),
         _T("autonomy/speed_limit", SpeedLimit, 10.0, True, ("autonomy",)),
@@ -66,6 +67,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("surveillance/screen", SurveillanceScreen, 0.0, True, ("surveillance",)),
         _T("surveillance/response", SurveillanceResponse, 0.0, True, ("*",)),
         _T("surveillance/outcome", SurveillanceOutcome, 0.0, True, ("surveillance",)),
+        _T("display/status", DisplayStatus, 1.0, True, ("display",)),
         _T("sim/clock", ClockTick, 0.0, False, ("clock",)),
         _T("sim/ack", StepAck, 0.0, False, ("*",)),
         _T("system/processes", ProcessStates, 1.0, True, ("launcher",)),

@@ -12,7 +12,9 @@ from .autonomy import SpeedMode
 from .base import Strict
 
 RunMode = Literal["inprocess", "lockstep", "realtime"]
-DriverKind = Literal["hands-off", "preview", "model"]
+#: who steers: scripted drivers (hands-off, preview), the simulated participant (model), or a
+#: person (a real wheel, or the driver display's keyboard and gamepad; no simulated driver runs)
+DriverKind = Literal["hands-off", "preview", "model", "person"]
 AutonomyKind = Literal["nmpc", "geometric"]
 Urgency = Literal["none", "low", "high"]
 

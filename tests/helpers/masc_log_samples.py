@@ -150,6 +150,21 @@ def _fields(key: str, i: int, t: float) -> dict:
         )
     if key == "trial/control":
         return dict(command="start", reason="")
+    if key == "display/status":
+        return dict(
+            theme="road",
+            refresh_hz=20.0,
+            clients=1,
+            frames_sent=20 * i,
+            frames_drawn=20 * i,
+            frames_presented=20 * i,
+            achieved_hz=20.0,
+            page_visible=True,
+            renderer="ANGLE (SwiftShader)",
+            latency_p50_ms=8.0,
+            latency_p95_ms=14.0,
+            steering="off",
+        )
     raise KeyError(key)
 
 
