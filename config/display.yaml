@@ -64,8 +64,10 @@ steering:
   gamepad_axis: 0           # Gamepad API axis index (left stick x, or a wheel's steering axis)
   gamepad_torque_nm: 2.0    # torque at full deflection (left of centre is positive)
   gamepad_deadzone: 0.06
-  input_stale_s: 0.1        # no page input for this long -> zero torque
-  heartbeat_s: 0.04         # a page repeats its input state this often while it has any
+  # no page input for this long -> zero torque; with the 10 ms publishing period the torque is
+  # zero within 100 ms of the last input (the brief's bound)
+  input_stale_s: 0.08
+  heartbeat_s: 0.025        # a page repeats its input state this often while it has any
 
 status:
   period_s: 1.0             # display/status on the bus

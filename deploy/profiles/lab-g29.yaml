@@ -10,3 +10,5 @@ hosts:
 restart: {policy: on-failure, max_restarts: 3}
 processes:
   wheel_gateway: {args: ["--wheel-backend", "hardware"]}
+  # the person steers the G29: the display's keys and gamepad must not add a torque
+  display: {args: ["--no-steering"]}

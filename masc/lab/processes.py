@@ -52,6 +52,12 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         run_if=task_runs,
         doc="the surveillance screen in a browser",
     ),
+    P(
+        "display",
+        "services.display",
+        kind="program",
+        doc="the driver display (3D view in a browser); keyboard/gamepad steering for a person",
+    ),
 )
 
 

@@ -17,7 +17,9 @@ LINT = Path(sys.executable).with_name("lint-imports")
 
 def _copy_tree(dst: Path) -> None:
     for pkg in PACKAGES:
-        shutil.copytree(REPO / pkg, dst / pkg, ignore=shutil.ignore_patterns("__pycache__"))
+        shutil.copytree(
+            REPO / pkg, dst / pkg, ignore=shutil.ignore_patterns("__pycache__", "node_modules")
+        )
     shutil.copy(REPO / "pyproject.toml", dst / "pyproject.toml")
 
 

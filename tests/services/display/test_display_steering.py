@@ -65,8 +65,8 @@ def test_stale_input_is_zero_torque_at_once():
     assert s.step(last_input + 0.01).torque_nm == pytest.approx(P.key_torque_nm)
     out = s.step(last_input + P.input_stale_s + 1e-6)
     assert out.torque_nm == 0.0 and not out.hands_on and out.source == "idle"
-    # within the 100 ms of the brief: the cut-off itself, no ramp after it
-    assert P.input_stale_s <= 0.1
+    # within 100 ms of the last input: the cut-off, then at most one 10 ms publishing period
+    assert P.input_stale_s + 0.01 < 0.1
 
 
 def test_release_is_hands_off_at_once():

@@ -1,0 +1,3 @@
+from services.display import main
+
+raise SystemExit(main())
