@@ -58,6 +58,13 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         kind="program",
         doc="the driver display (3D view in a browser); keyboard/gamepad steering for a person",
     ),
+    P(
+        "foxglove_bridge",
+        "services.foxglove_bridge",
+        kind="program",
+        roles=("experimenter",),
+        doc="every logged topic and the 3D scene for Foxglove/Lichtblick, live",
+    ),
 )
 
 

@@ -1,0 +1,3 @@
+from services.foxglove_bridge import main
+
+raise SystemExit(main())
