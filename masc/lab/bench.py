@@ -6,6 +6,7 @@ masc bench bus       client -> router -> client round trip at 100 Hz, p50/p99/ma
 masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process shell on the bus
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
+masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
 masc bench all       plant, trial, bus, arbiter
 """
 
@@ -180,6 +181,10 @@ def run_bench(name: str, a) -> dict:
         from masc.lab.workload_cli import bench
 
         return bench(json=False)
+    if name == "display":
+        from services.display.bench import bench_display
+
+        return bench_display()
     if name == "all":
         out: dict = {}
         for n in ("plant", "trial", "bus", "arbiter"):

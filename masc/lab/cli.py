@@ -182,6 +182,9 @@ def cmd_demo(a: argparse.Namespace) -> int:
     )
     if cfg.urgency != "none":
         print("surveillance screen: http://127.0.0.1:8765/", flush=True)
+    from services.display import url as display_url
+
+    print(f"driver view:         {display_url()}", flush=True)
     prog = Progress(cfg.max_time_s, "demo")
     res = run_realtime(cfg, out, prog)
     prog.done()
@@ -265,6 +268,7 @@ def cmd_bench(a: argparse.Namespace) -> int:
 # Sub-commands whose argument parsing lives with their module: `masc NAME ...` -> module.main(argv)
 DELEGATED = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
+    "display": ("masc.lab.display_cli", "main", "replay a trial's driver view; drive in a browser"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "sim": ("masc.lab.sim", "main", "run an in-silico study with simulated participants"),
     "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
