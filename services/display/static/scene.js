@@ -345,6 +345,11 @@ export class World {
       flat(th.bonnet));
     top.position.set(0, -bp.drop_m - 0.15, -(bp.back_m + len / 2));
     g.add(top);
+    // a darker lip along the front edge: where the bonnet ends and the road begins
+    const lip = new THREE.Mesh(new THREE.BoxGeometry(2 * bp.half_width_m, 0.31, 0.12),
+      flat(new THREE.Color(th.bonnet).multiplyScalar(0.6)));
+    lip.position.set(0, -bp.drop_m - 0.15, -bp.front_m + 0.06);
+    g.add(lip);
     const hookMat = new THREE.MeshBasicMaterial({ color: th.hook, fog: false });
     // the hook: a bright chevron standing on the front edge at the vehicle's centre
     const h = bp.hook_height_m, w = h * 1.4;

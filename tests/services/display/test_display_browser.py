@@ -4,6 +4,7 @@ puts them for a logged pose; a pose 1 m to the left moves them to the right. Bot
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -140,4 +141,44 @@ def test_pixels_match_the_camera_model(pose_log, theme, tmp_path):
     assert found_u["obstacle"][1] > found_u["obstacle"][0] + 5
     assert found_u["line"][1] > found_u["line"][0] + 5
     assert abs(found_u["hook"][1] - found_u["hook"][0]) < 2
+    assert errors == [], errors
+
+
+@pytest.mark.parametrize("theme", ["road", "offroad"])
+def test_theme_screenshots(theme, tmp_path):
+    """The README's screenshot of each theme (MASC_DOC_SCREENSHOTS=1 writes docs/img/): track 1,
+    45 m before its first obstacle, 0.8 m left of the centre line; the obstacle, the centre line
+    and the hook are in the picture."""
+    from playwright.sync_api import sync_playwright
+
+    cfg = TrialConfig(trial_id="shot", track="1", obstacles=True, obstacle_count=4)
+    track = load_track("1", True, 4)
+    s0 = track.obstacles_s[0] - 45.0
+    x, y, yaw = pose_on_track(track, s0, left_m=0.8)
+    log = write_pose_log(tmp_path / "trial.mcap", cfg, [(0.0, x, y, yaw)])
+    out = (DOC_IMG if os.environ.get("MASC_DOC_SCREENSHOTS") == "1" else tmp_path) / (
+        f"display-{theme}.png"
+    )
+    errors: list[str] = []
+    with replay_server(log, "--paused", "--theme", theme) as (url, _), sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+        try:
+            page = browser.new_page(viewport={"width": W, "height": H})
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(url + "?hud=0")
+            page.wait_for_selector('body[data-ready="1"]', timeout=30_000)
+            page.add_style_tag(content="#replay { display: none !important; }")
+            page.wait_for_function("window.mascDisplay.presented >= 1")
+            shot = page.screenshot()
+        finally:
+            browser.close()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_bytes(shot)
+    img = pixels(shot)
+    masks = classify(img, theme)
+    pose = Pose(x, y, yaw)
+    ox, oy = track.obstacle_xy()[0]
+    u, v = project([(ox, oy, P.scene.obstacle_height_m / 2)], pose, P.camera, W, H)[0]
+    assert nearest(blobs(masks["obstacle"]), u, v)[0] <= 10.0
+    assert masks["hook"].sum() > 100 and masks["line"].sum() > 100
     assert errors == [], errors
