@@ -4,6 +4,7 @@ the view's address from the display's config."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import subprocess
 import sys
@@ -20,8 +21,10 @@ def test_masc_display_replay_serves_the_trial(tmp_path):
     run_inprocess(TrialConfig(track="gen:3:450", obstacles=False, max_time_s=5.0), tmp_path)
     port = free_port()
     proc = subprocess.Popen(
-        [sys.executable, "-m", "masc.lab.cli", "display", "--replay",
-         str(tmp_path / "trial.mcap"), "--port", str(port), "--paused"],  # fmt: skip
+        [
+            *(sys.executable, "-m", "masc.lab.cli", "display", "--replay"),
+            *(str(tmp_path / "trial.mcap"), "--port", str(port), "--paused"),
+        ],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
     )
@@ -67,8 +70,6 @@ def test_the_demo_prints_the_views_address(monkeypatch, capsys):
         raise Stop
 
     monkeypatch.setattr(masc.lab.trial, "run_realtime", no_trial)
-    try:
+    with contextlib.suppress(Stop):
         cli.main(["demo", "--max-time-s", "1"])
-    except Stop:
-        pass
     assert f"driver view:         {url()}" in capsys.readouterr().out
