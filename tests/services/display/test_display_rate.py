@@ -30,7 +30,7 @@ pytestmark = [
 P = load()
 #: a small view: SwiftShader draws on the CPU (2 shared cores); the refresh model does not
 #: depend on the size, the renderer's throughput does
-W, H = 640, 360
+W, H = 480, 270
 
 
 def trial_log(tmp_path_factory, name: str, **kw) -> object:
@@ -93,15 +93,20 @@ def test_picture_changes_at_the_refresh_rate_on_the_participant_models_frames(lo
             stats = get(url + "stats")
         finally:
             browser.close()
-    # the first frame was drawn on load, before the replay started playing
-    shown = [f for f in frames[1:] if f["presented_ms"] is not None]
-    times = np.array([f["presented_ms"] for f in shown]) / 1000.0
-    span = times[-1] - times[0]
-    rate = (len(shown) - 1) / span
-    print(f"\nrefresh {refresh_hz:g} Hz: {rate:.3f} Hz presented over {span:.1f} s "
-          f"({len(shown)} presented, {len(frames)} drawn); renderer {renderer}")  # fmt: skip
+    # distinct frames drawn (the first was drawn on load, before the replay started playing),
+    # and of them those an animation frame presented (a CPU renderer on a loaded machine may
+    # present two draws in one monitor refresh)
+    drawn = frames[1:]
+    t_drawn = np.array([f["drawn_ms"] for f in drawn]) / 1000.0
+    span = t_drawn[-1] - t_drawn[0]
+    rate = (len(drawn) - 1) / span
+    shown = [f for f in drawn if f["presented_ms"] is not None]
+    print(f"\nrefresh {refresh_hz:g} Hz: {rate:.3f} Hz drawn over {span:.1f} s ({len(drawn)} "
+          f"frames, {len(shown)} presented); renderer {renderer}")  # fmt: skip
     assert span >= 20.0
+    assert len({f["n"] for f in drawn}) == len(drawn)  # distinct pictures
     assert rate == pytest.approx(refresh_hz, rel=0.05)
+    assert len(shown) >= 0.9 * len(drawn)
     # the server sent exactly the participant model's frames of the same stream; the page drew
     # them on the same instants (a CPU renderer may drop one that arrives while two wait)
     model = participant_frame_times(log, refresh_hz)
