@@ -28,6 +28,7 @@ from schemas import (
     unstamped,
 )
 from schemas.display import SteeringSource, Theme
+from schemas.trial import task_urgency
 from world.track import Track
 
 from .frames import FrameScheduler
@@ -103,6 +104,7 @@ class DisplayCore:
         self.page = PageReport()
         self.surveillance_set: SurveillanceSet | None = None
         self.steering_source: SteeringSource = "off" if not steering else "idle"
+        self.task_runs = task_urgency(cfg.urgency, cfg.pace_schedule) != "none"
         self.rejected = 0  # page messages refused
         self.frames_sent = 0
         self._shown: VehicleState | None = None  # the state of the last frame
@@ -128,7 +130,11 @@ class DisplayCore:
                 "gamepad_axis": p.steering.gamepad_axis,
                 "heartbeat_s": p.steering.heartbeat_s,
             },
-            "surveillance": {"url": self.surveillance_url, **self.surveillance_keys},
+            # the combined page embeds the surveillance page only when the task runs
+            "surveillance": {
+                "url": self.surveillance_url if self.task_runs else "",
+                **self.surveillance_keys,
+            },
             "status": {"period_s": p.status.period_s, "rate_window_s": p.status.rate_window_s},
             "photodiode": p.photodiode.model_dump(),
             "scene": self.scene,

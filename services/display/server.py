@@ -207,6 +207,12 @@ def create_app(engine: Engine) -> FastAPI:
     async def ws_endpoint(
         websocket: WebSocket, role: Role = "driver", theme: Theme | None = None
     ) -> None:
+        # Browsers let any page open a WebSocket anywhere: only this server's own pages (or a
+        # client that is no browser page, without an Origin) may steer or watch.
+        origin = websocket.headers.get("origin")
+        if origin is not None and origin != f"http://{websocket.headers.get('host', '')}":
+            await websocket.close(code=1008)
+            return
         await websocket.accept()
         page = hub.add(role)
         with lock:

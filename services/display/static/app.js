@@ -255,7 +255,9 @@ function start(h) {
   answerKeys = { danger: new Set(h.surveillance.danger.map((k) => k.toLowerCase())),
                  clear: new Set(h.surveillance.clear.map((k) => k.toLowerCase())) };
   patch.style.width = patch.style.height = `${h.photodiode.patch_px}px`;
+  // without the surveillance task the road takes the whole page
   if (layout === "combined" && h.surveillance.url) document.getElementById("surveillance").src = h.surveillance.url;
+  else body.dataset.layout = "single";
   if (h.replay) showReplay(h.replay);
   world = new World(h, theme);
   resize();

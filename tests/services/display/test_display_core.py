@@ -132,6 +132,15 @@ def test_status_from_the_page_reports():
     assert c.status(0).renderer == "" and c.status(0).achieved_hz == 0.0
 
 
+def test_the_surveillance_page_is_embedded_only_when_the_task_runs():
+    assert core().hello("driver")["surveillance"]["url"] == ""
+    c = DisplayCore(TrialConfig(track="gen:3:450", urgency="high"), P, load_track("gen:3:450"),
+                    surveillance_url="http://127.0.0.1:8765/",
+                    surveillance_keys={"danger": ["d"], "clear": ["c"]})  # fmt: skip
+    s = c.hello("driver")["surveillance"]
+    assert s == {"url": "http://127.0.0.1:8765/", "danger": ["d"], "clear": ["c"]}
+
+
 def test_url_from_config():
     assert url() == f"http://{P.server.host}:{P.server.port}/"
     assert url("::1", 9) == "http://[::1]:9/"

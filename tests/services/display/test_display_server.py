@@ -73,8 +73,15 @@ def test_hello_frames_reports_and_junk():
             assert stats["rejected"] == 5
             assert stats["status"]["renderer"] == "test GL" and stats["status"]["clients"] == 1
             assert stats["frames"][0]["drawn_ns"] is not None
-            with eng.lock:
-                assert eng.core.steer.fresh(time.monotonic())
+            # the input reaches the steering (fresh for its 80 ms)
+            ws.send_text(json.dumps({"type": "input", "left": True, "right": False}))
+            deadline = time.monotonic() + 5
+            while True:
+                with eng.lock:
+                    if eng.core.steer.fresh(time.monotonic()):
+                        break
+                assert time.monotonic() < deadline
+                time.sleep(0.005)
             # an observer page neither steers nor reports
             with client.websocket_connect("/ws?role=observer") as obs:
                 assert not receive(obs, "hello")["steering"]["enabled"]
@@ -90,6 +97,18 @@ def test_hello_frames_reports_and_junk():
             time.sleep(0.02)
         assert client.get("/replay").status_code == 404
         assert client.post("/replay/play").status_code == 404
+        # another site's page may not connect (browsers send its Origin); this server's may
+        from starlette.websockets import WebSocketDisconnect
+
+        evil = {"origin": "http://evil.example"}
+        with (
+            pytest.raises(WebSocketDisconnect) as refused,
+            client.websocket_connect("/ws", headers=evil) as ws,
+        ):
+            ws.receive_text()
+        assert refused.value.code == 1008
+        with client.websocket_connect("/ws", headers={"origin": "http://testserver"}) as ws:
+            assert receive(ws, "hello")["type"] == "hello"
 
 
 def test_replay_play_pause_seek(tmp_path):
