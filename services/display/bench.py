@@ -239,8 +239,10 @@ def main(argv: list[str] | None = None) -> int:
         "--size", action="append", default=[], help="WxH, repeatable (first: both rates)"
     )
     a = ap.parse_args(argv)
-    sizes = tuple(tuple(int(v) for v in s.split("x")) for s in a.size) or ((640, 360), (960, 540))
-    for k, v in bench_display(a.seconds, sizes).items():  # type: ignore[arg-type]
+    sizes: tuple[tuple[int, int], ...] = ((640, 360), (960, 540))
+    if a.size:
+        sizes = tuple((int(w), int(h)) for w, h in (s.split("x") for s in a.size))
+    for k, v in bench_display(a.seconds, sizes).items():
         print(f"{k:48s} {v}")
     return 0
 

@@ -24,6 +24,7 @@ from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from masc.runtime.shell import StopFlag
 from schemas import (
     TOPICS,
+    Message,
     SurveillanceResponse,
     SurveillanceSet,
     TrialConfig,
@@ -87,9 +88,9 @@ def main(argv: list[str] | None = None) -> int:
                 return max(0.0, (time.monotonic_ns() - t0["ns"]) / 1e9)
             return last_sim["t"]
 
-        def publish(key: str, msg: object) -> None:
+        def publish(key: str, msg: Message) -> None:
             with pub_lock:  # the pump thread and the web server's thread both publish
-                bus.publish(key, msg, trial_time())  # type: ignore[arg-type]
+                bus.publish(key, msg, trial_time())
 
         def on_answer(resp: SurveillanceResponse) -> None:
             publish("surveillance/response", resp)
