@@ -65,7 +65,7 @@ steering:
   gamepad_torque_nm: 2.0    # torque at full deflection (left of centre is positive)
   gamepad_deadzone: 0.06
   # no page input for this long -> zero torque; with the 10 ms publishing period the torque is
-  # zero within 100 ms of the last input (the brief's bound)
+  # zero within 100 ms of the last input
   input_stale_s: 0.08
   heartbeat_s: 0.025        # a page repeats its input state this often while it has any
 

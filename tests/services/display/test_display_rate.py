@@ -183,7 +183,7 @@ def test_hit_alert_shows_when_an_obstacle_is_hit(hit_log, theme, tmp_path):
     assert errors == [], errors
 
 
-def test_projection_helper_is_consistent_with_the_track():
+def test_camera_model_puts_the_centre_line_ahead_in_the_middle():
     """A guard for the pixel tests: the centre line ahead is in the lower half, centred."""
     tr = load_track("gen:3:450")
     x, y, psi, _ = tr.at(10.0)
