@@ -12,8 +12,9 @@ from .autonomy import SpeedMode
 from .base import Strict
 
 RunMode = Literal["inprocess", "lockstep", "realtime"]
-#: who steers: a scripted driver (hands-off, preview), the simulated participant (model) or a
-#: person (human: no driver process; the torque is the wheel's own measurement)
+#: who steers: scripted drivers (hands-off, preview), the simulated participant (model), or a
+#: person (human: a real wheel, or the driver display's keyboard and gamepad; no simulated driver
+#: runs, the torque is the wheel's own measurement)
 DriverKind = Literal["hands-off", "preview", "model", "human"]
 AutonomyKind = Literal["nmpc", "geometric"]
 Urgency = Literal["none", "low", "high"]

@@ -7,6 +7,7 @@ masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process she
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
 masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
+masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
 masc bench all       plant, trial, bus, arbiter
 """
 
@@ -233,6 +234,10 @@ def run_bench(name: str, a) -> dict:
         return bench()
     if name == "next-trial":
         return bench_next_trial()
+    if name == "display":
+        from services.display.bench import bench_display
+
+        return bench_display()
     if name == "all":
         out: dict = {}
         for n in ("plant", "trial", "bus", "arbiter"):

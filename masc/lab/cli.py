@@ -242,6 +242,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "study": ("masc.lab.studies", "main", "list study presets, print schedules"),
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
     "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
+    "display": ("masc.lab.display_cli", "main", "replay a trial's driver view; drive in a browser"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
 }

@@ -64,6 +64,19 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         run_if=task_runs,
         doc="the surveillance screen in a browser",
     ),
+    P(
+        "display",
+        "services.display",
+        kind="program",
+        doc="the driver display (3D view in a browser); keyboard/gamepad steering for a person",
+    ),
+    P(
+        "foxglove_bridge",
+        "services.foxglove_bridge",
+        kind="program",
+        roles=("experimenter",),
+        doc="every logged topic and the 3D scene for Foxglove/Lichtblick, live",
+    ),
 )
 
 

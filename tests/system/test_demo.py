@@ -21,6 +21,9 @@ def test_demo_session_runs_to_the_end(tmp_path):
                        capture_output=True, text=True, timeout=900)  # fmt: skip
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert "session done: completed" in r.stdout
+    from services.display import url
+
+    assert f"driver view:          {url()}" in r.stdout
     with (out / "trials.csv").open() as fh:
         rows = list(csv.DictReader(fh))
     assert [row["condition"] for row in rows] == ["none", "modified"]
@@ -33,5 +36,3 @@ def test_demo_session_runs_to_the_end(tmp_path):
     assert surveys == {"demographics", "ssq", "nasa_tlx", "trust_scale"}
     attempts = json.loads((out / "attempts.json").read_text())
     assert all(a["state"] == "kept" for a in attempts)
-    # the service stopped and took its deployment with it (the router's port is free again)
-    assert "session done" in r.stdout
