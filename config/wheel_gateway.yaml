@@ -2,6 +2,13 @@
 # The rules these numbers feed are described in docs/wheel_gateway.md.
 
 envelope:
+  # Per-frame bound: the rate limits see at most 20 ms (two control periods) per frame, so after a
+  # stall (a late frame, a frozen process resumed) the output moves by at most one frame's step:
+  # 10 Nm/s x 20 ms = 0.2 Nm up, whatever the gap.
+  frame_dt_max_s: 0.02
+  # A gap between frames longer than the G29 effect's length (g29.effect_length_ms) means the
+  # kernel ended the effect: the wheel's torque is 0 and the envelope starts again from 0.
+  output_lapse_s: 0.1
   # Absolute limit on the force-feedback torque. Logitech publishes no torque figure for the G29;
   # independent device tables and measurements give a peak of about 2.1-2.5 Nm (e.g. OpenRacing's
   # Logitech protocol table lists 2.2 Nm for the G29 and 2.5 Nm for the G25/G27 it succeeds).
@@ -89,8 +96,10 @@ g29:
   # FF_GAIN written at open (1.0 = 0xffff) so that level maps linearly to torque.
   ff_gain: 1.0
   # Finite effect duration, refreshed every 10 ms cycle: if the process freezes the motor stops
-  # after 5 periods (docs/reliability: a frozen process keeps its last constant force otherwise).
-  effect_length_ms: 50
+  # after 10 periods (docs/reliability: a frozen process keeps its last constant force otherwise).
+  # It covers the watchdog budget (envelope.command_deadline_s 50 ms plus its ramp to zero), and
+  # equals envelope.output_lapse_s: a longer gap means the effect ended.
+  effect_length_ms: 100
   steer_axis: ABS_X
   # G29 pedals on Linux: ABS_Z throttle, ABS_RZ brake, ABS_Y clutch, 0..255, 255 when released.
   # The trial-start pedal is the throttle.

@@ -13,7 +13,11 @@ Whatever the arbiter asks for, the force-feedback torque tau_ff that reaches the
 * a fault disengages and ramps the output to 0 at rate_down (a release ramp); a command with
   engage False (or header.valid False) releases the same way;
 * |tau_h| above driver_allowance -> the output winds down to 0 at rate_down while engaged and
-  comes back at rate_up once the driver torque falls below the allowance.
+  comes back at rate_up once the driver torque falls below the allowance;
+* per frame: the rate limits apply to at most frame_dt_max_s, so a late frame (a stall) moves the
+  output by at most one frame's step; a gap longer than output_lapse_s means the device's output
+  lapsed (the G29's effect ended): the envelope takes its output as 0 (the last output actually
+  applied) and rises again under the rate limits.
 
 The class is pure (time comes in as an argument) and small so that it can be tested exhaustively.
 """
@@ -117,6 +121,11 @@ class TorqueEnvelope:
             dt = max(0.0, t_s - self.t_prev)
         if _finite(t_s):
             self.t_prev = t_s
+        if dt > p.output_lapse_s:
+            # the device stopped applying the last output: what is applied now is 0
+            self.out = 0.0
+            self.history.clear()
+        dt = min(dt, p.frame_dt_max_s)
 
         watchdog = cmd_age_s is None or not _finite(cmd_age_s) or cmd_age_s > p.command_deadline_s
         reason = Reason.OK

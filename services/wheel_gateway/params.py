@@ -23,6 +23,12 @@ class EnvelopeParams(Params):
     window_max_change_nm: float = Field(gt=0.0)
     driver_allowance_nm: float = Field(gt=0.0)
     command_deadline_s: float = Field(gt=0.0)
+    #: the rate limits apply to at most this much time per frame, so that after a stall the
+    #: output still moves by at most one frame's step
+    frame_dt_max_s: float = Field(gt=0.0)
+    #: a gap between frames longer than this means the device's output lapsed (the G29's effect
+    #: ended): the output is taken as 0 and rises again under the rate limits
+    output_lapse_s: float = Field(gt=0.0)
 
     @model_validator(mode="after")
     def _ramp_to_zero_never_blocked(self) -> EnvelopeParams:
@@ -30,6 +36,8 @@ class EnvelopeParams(Params):
         # value in the window, so the window limit can never hold the output away from zero.
         if self.window_max_change_nm < self.tau_ff_max_nm:
             raise ValueError("window_max_change_nm must be >= tau_ff_max_nm")
+        if self.output_lapse_s < self.command_deadline_s:
+            raise ValueError("output_lapse_s must cover command_deadline_s (the watchdog budget)")
         return self
 
 

@@ -471,3 +471,70 @@ def test_property_no_engagement_without_false_after_a_fault(prefix, tail):
         t += DT
         s = env.step(t, cmd, True, 0.0, 0.0)
         assert not s.engaged and s.tau_ff_nm == 0.0
+
+
+# -- stalls: the per-frame bound and the lapse of the device's output ----------------------------
+
+
+def check_frame_bound(p: EnvelopeParams, trace) -> None:
+    """The magnitude grows by at most one frame's step, whatever the time since the last frame;
+    after a gap longer than the lapse it starts again from 0 (what the device then applies)."""
+    step = p.rate_up_nm_per_s * p.frame_dt_max_s + EPS
+    for (t0, a, _), (t1, b, _) in itertools.pairwise(trace):
+        prev = 0.0 if t1 - t0 > p.output_lapse_s else a
+        assert abs(b) <= abs(prev) + step, (t0, t1, a, b)
+
+
+stall = st.tuples(
+    st.sampled_from([0.01] * 8 + [0.03, 0.08, 0.15, 0.3, 0.6, 1.0]),  # dt: frames and stalls
+    st.one_of(st.floats(-4.0, 4.0), st.sampled_from([2.5, -2.5])),
+    st.sampled_from([True] * 8 + [False]),
+    st.sampled_from([0.0] * 8 + [0.06]),
+    st.sampled_from([0.0] * 8 + [4.0]),
+)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(stall, min_size=1, max_size=150))
+def test_property_steps_up_to_one_second_and_stalls(events):
+    env = TorqueEnvelope(P)
+    t = 0.0
+    trace = []
+    for dt, cmd, engage, age, tau_h in events:
+        t += dt
+        s = env.step(t, cmd, engage, age, tau_h)
+        trace.append((t, s.tau_ff_nm, s.engaged))
+    check_limits(P, trace)
+    check_frame_bound(P, trace)
+
+
+@pytest.mark.parametrize("stall_s", [0.05, 0.3, 1.0])
+def test_after_a_stall_the_output_moves_one_frame_step_at_most(stall_s):
+    h = Run()
+    h.engage()
+    h.hold(2.5, 60)  # at the limit
+    assert h.trace[-1][1] == pytest.approx(P.tau_ff_max_nm)
+    out0 = h.trace[-1][1]
+    h.t = round(h.t + stall_s, 9)
+    s = h.step(-2.5)  # a frame after the stall asks for the other extreme
+    step = P.rate_up_nm_per_s * P.frame_dt_max_s
+    if stall_s > P.output_lapse_s:
+        # the device's effect ended during the stall: from 0, one frame's step at most
+        assert abs(s.tau_ff_nm) <= step + EPS
+    else:
+        assert s.tau_ff_nm >= out0 - P.rate_down_nm_per_s * P.frame_dt_max_s - EPS
+    # and then it moves on at the rate limits only
+    prev = s.tau_ff_nm
+    for _ in range(5):
+        s = h.step(-2.5)
+        assert abs(abs(s.tau_ff_nm) - abs(prev)) <= P.rate_down_nm_per_s * DT + EPS
+        prev = s.tau_ff_nm
+
+
+def test_the_g29_effect_covers_the_watchdog_budget():
+    from masc.runtime.config import load_params
+    from services.wheel_gateway.params import WheelGatewayParams
+
+    wp = load_params("wheel_gateway", WheelGatewayParams)
+    assert wp.g29.effect_length_ms / 1000.0 >= wp.envelope.command_deadline_s
+    assert wp.g29.effect_length_ms / 1000.0 == pytest.approx(wp.envelope.output_lapse_s)
