@@ -15,3 +15,11 @@ use_torque_magnitude: true
 # gateway sees released commands first and then a single fresh rising edge (its envelope engages
 # only on one).
 engage_settle_s: 0.3
+# After a torque-path fault the motor engages again only on a fresh driver action (the resume
+# button) or the experimenter's resume (TrialConfig.reengage). A wheel missing for longer than
+# this after it was engaged is such a fault (a single late wheel state is not: the autonomy torque
+# is 0 meanwhile and the motor stays engaged).
+wheel_lost_after_s: 0.25
+# An arbiter whose first step comes later than this into a trial was restarted (it cannot know
+# what the wheel went through): it waits for the resume too.
+restart_grace_s: 2.0

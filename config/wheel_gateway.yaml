@@ -109,6 +109,11 @@ g29:
   # hid-logitech button order. Left (green) = "clear", right (red) = "danger" (spec section 1).
   paddle_left_button: BTN_PINKIE
   paddle_right_button: BTN_TOP2
+  # The resume button: after a torque-path fault the motor engages again only on a fresh press of
+  # it (or the experimenter's resume). The round "PS" button in the middle of the wheel (choice:
+  # away from the paddles, which answer the surveillance task, and hard to press by accident);
+  # BTN_BASE6 in the hid-logitech order. Verify on the bench (docs/wheel_gateway.md).
+  resume_button: BTN_BASE6
   # The G29 reports position only: rate is a filtered finite difference of the angle.
   rate_filter_tau_s: 0.02
 

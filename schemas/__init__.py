@@ -14,6 +14,7 @@ from .surveillance import (
 from .system import (
     AttemptInfo,
     ClockTick,
+    EmergencyStop,
     ProcessInfo,
     ProcessStates,
     RecorderReport,
@@ -36,6 +37,7 @@ __all__ = [
     "ClockTick",
     "Consolidation",
     "DisplayStatus",
+    "EmergencyStop",
     "GazeSample",
     "Header",
     "HumanTorque",

@@ -104,9 +104,10 @@ class TrialControl(Message):
       ``processes`` (empty: every process), report ``ready``;
     - ``start``: run from the trial epoch ``t0_mono_ns`` (the runner host's monotonic clock);
     - ``stop`` / ``restart`` / ``abort``: end the attempt now (zero torque, logs finished) and
-      go back to idle; the reason is logged. Only ``header.trial_id``'s attempt is concerned."""
+      go back to idle; the reason is logged. Only ``header.trial_id``'s attempt is concerned;
+    - ``resume``: the experimenter lets the torque path engage again after a fault."""
 
-    command: Literal["prepare", "start", "stop", "restart", "abort"]
+    command: Literal["prepare", "start", "stop", "restart", "abort", "resume"]
     reason: Annotated[str, Field(max_length=256)] = ""
     #: with `start` in real time: the monotonic epoch (ns) of trial time 0 on the runner's host
     t0_mono_ns: Annotated[int, Field(ge=0, le=2**63 - 1)] = 0
@@ -114,6 +115,17 @@ class TrialControl(Message):
     #: process-table names that take part (empty: all)
     processes: Annotated[list[Name], Field(max_length=64)] = Field(default_factory=list)
     attempt: AttemptInfo = AttemptInfo()
+
+
+class EmergencyStop(Message):
+    """The experimenter's emergency stop, independent of the session engine: while `active`, the
+    wheel gateway holds the force-feedback torque at exactly zero and nothing engages it; repeated
+    at 1 Hz while active so that a process started later learns it. Released only explicitly,
+    and then the torque path needs a fresh driver action (the resume button) or the
+    experimenter's resume."""
+
+    active: bool
+    reason: Annotated[str, Field(max_length=256)] = ""
 
 
 MetricValue = float | int | bool | str | None

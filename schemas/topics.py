@@ -22,6 +22,7 @@ from .surveillance import (
 from .survey import ParticipantReport
 from .system import (
     ClockTick,
+    EmergencyStop,
     ProcessStates,
     RecorderReport,
     ServiceStatus,
@@ -41,6 +42,9 @@ class TopicSpec:
     logged: bool
     publishers: tuple[str, ...]  # services allowed to publish; "*" = any
     deadline_s: float | None = None  # input considered stale after this; default 10 periods
+    #: a message for every trial (the emergency stop, process states): every inbox takes it
+    #: whatever trial it is about
+    any_trial: bool = False
 
     @property
     def period_s(self) -> float:
@@ -78,10 +82,18 @@ TOPICS: dict[str, TopicSpec] = {
         _T("display/status", DisplayStatus, 1.0, True, ("display",)),
         _T("sim/clock", ClockTick, 0.0, False, ("clock",)),
         _T("sim/ack", StepAck, 0.0, False, ("*",)),
-        _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner")),
+        _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner"), any_trial=True),
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
         _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
+        _T(
+            "system/estop",
+            EmergencyStop,
+            0.0,
+            True,
+            ("experimenter_api", "runner", "launcher", "estop"),
+            any_trial=True,
+        ),
         _T("participant/report", ParticipantReport, 0.0, False, ("driver",)),
     ]
 }

@@ -81,6 +81,11 @@ class TrialConfig(Strict):
     #: the surveillance task alone, no vehicle (its training phase): the participant at the
     #: station with the wheel's paddles and the surveillance screen, the schedule over max_time_s
     task_only: bool = Field(default=False, description="the surveillance task alone, no vehicle")
+    #: after a torque-path fault (watchdog, wheel or arbiter restart, torque-sensor loss, lost
+    #: supervisor, emergency stop) the motor engages again only on a fresh action of this one
+    reengage: Literal["button", "experimenter", "either"] = Field(
+        default="either", description="who may resume the torque path after a fault"
+    )
     #: monotonic epoch (ns) of t_sim = 0 in real-time mode; set by the launcher
     t0_mono_ns: Annotated[int, Field(ge=0, description="real-time epoch, ns (the runner's)")] = 0
 

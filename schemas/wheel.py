@@ -24,6 +24,11 @@ class WheelState(Message):
     paddle_right: bool = Field(description="right (red) paddle: 'danger'")
     pedal: Annotated[float, Field(ge=0.0, le=1.0)]
     backend: Annotated[str, Field(max_length=32)]
+    #: the driver's resume button (after a torque-path fault only a fresh press of it, or the
+    #: experimenter's resume, lets the motor engage again); not the paddles, which answer the task
+    resume_button: bool = False
+    #: the emergency stop is latched: the torque is zero until it is released
+    estop: bool = False
 
     @classmethod
     def neutral(cls, **fields: Any) -> WheelState:
@@ -64,3 +69,4 @@ class HumanTorque(Message):
     paddle_left: bool = False
     paddle_right: bool = False
     pedal: Annotated[float, Field(ge=0.0, le=1.0)] = 0.0
+    resume: bool = Field(default=False, description="the resume button of the simulated wheel")

@@ -7,6 +7,7 @@ masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process she
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
 masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
+masc bench estop     emergency stop -> wheel torque at exactly zero
 masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
 masc bench all       plant, trial, bus, arbiter
 """
@@ -213,6 +214,76 @@ def bench_next_trial(attempts: int = 5, seconds: float = 4.0) -> dict:
     }
 
 
+def bench_estop(repeats: int = 5) -> dict:
+    """The emergency stop during running attempts on the all-in-one deployment: from its publish
+    (as `masc estop` or the experimenter service sends it) to the first wheel state that shows
+    the torque at exactly zero, against the watchdog budget (wheel/command's deadline)."""
+    from masc.lab.estop import publish
+    from masc.lab.processes import PROCESSES
+    from masc.lab.realtime import AttemptControl, RealtimeExecutor
+    from masc.runtime.bus import Bus, free_port, open_session
+    from masc.runtime.launcher import Launcher, load_profile
+    from schemas import TOPICS, AttemptInfo, TrialConfig, WheelState
+
+    prof = load_profile("all-in-one")
+    lat: list[float] = []
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        launcher = Launcher(prof, PROCESSES, None, out, "realtime", free_port(),
+                            {"recorder": ["--data", str(out)]})  # fmt: skip
+        launcher.start()
+        try:
+            with open_session(launcher.bus_args) as session:
+                ex = RealtimeExecutor(Bus(session, "runner", ""), prof, PROCESSES, out,
+                                      supervisor=None, ready_timeout_s=120.0)  # fmt: skip
+                stop_bus = Bus(session, "estop", "")
+                wheel = stop_bus.inbox(("wheel/state",), any_trial=True)
+                for k in range(repeats):
+                    ctl = AttemptControl()
+                    cfg = TrialConfig(trial_id=f"estop-{k}", driver="preview",
+                                      autonomy="geometric", max_time_s=60.0)  # fmt: skip
+                    th = threading.Thread(
+                        target=ex.run, args=(cfg, AttemptInfo(log_dir=f"estop-{k}"), ctl)
+                    )
+                    th.start()
+                    # wait until the motor is engaged and pushing
+                    deadline = time.monotonic() + 120.0
+                    pushing = False
+                    while not pushing and time.monotonic() < deadline:
+                        for r in wheel.poll():
+                            m = r.msg
+                            if isinstance(m, WheelState) and m.header.trial_id == cfg.trial_id:
+                                pushing = m.engaged and abs(m.tau_ff_applied_nm) > 0.02
+                        time.sleep(0.005)
+                    time.sleep(2.0)
+                    wheel.poll()
+                    t_pub = time.monotonic_ns()
+                    publish(stop_bus, True, "benchmark")
+                    zero = None
+                    while zero is None and time.monotonic_ns() - t_pub < 2e9:
+                        for r in wheel.poll():
+                            m = r.msg
+                            if isinstance(m, WheelState) and m.estop and m.tau_ff_applied_nm == 0:
+                                zero = r.t_recv_mono_ns
+                                break
+                        time.sleep(0.001)
+                    if zero is not None:
+                        lat.append((zero - t_pub) / 1e6)
+                    publish(stop_bus, False)
+                    ctl.request("stop", "benchmark")
+                    th.join(60)
+                stop_bus.close()
+        finally:
+            launcher.stop()
+    budget = TOPICS["wheel/command"].deadline_s or 0.0
+    return {
+        "estop_to_zero_torque_ms_median": round(float(np.median(lat)), 2) if lat else None,
+        "estop_to_zero_torque_ms_max": round(float(np.max(lat)), 2) if lat else None,
+        "estop_watchdog_budget_ms": round(budget * 1000.0, 1),
+        "estop_stops_measured": len(lat),
+    }
+
+
 def run_bench(name: str, a) -> dict:
     if name == "plant":
         from services.vehicle.bench import bench_plant
@@ -234,6 +305,8 @@ def run_bench(name: str, a) -> dict:
         return bench()
     if name == "next-trial":
         return bench_next_trial()
+    if name == "estop":
+        return bench_estop()
     if name == "display":
         from services.display.bench import bench_display
 

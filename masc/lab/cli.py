@@ -243,6 +243,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "analyze": ("analysis.cli", "main", "study tables, ANOVA, plots and an HTML report of DIR"),
     "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
     "display": ("masc.lab.display_cli", "main", "replay a trial's driver view; drive in a browser"),
+    "estop": ("masc.lab.estop", "main", "emergency stop of the wheel's torque (--release)"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
 }

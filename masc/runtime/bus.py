@@ -196,7 +196,8 @@ class Inbox:
             try:
                 msg = decode(TOPICS[key], payload)
                 trial = self.bus.trial_id
-                if trial and not self.any_trial and msg.header.trial_id != trial:
+                scoped = not (self.any_trial or TOPICS[key].any_trial)
+                if trial and scoped and msg.header.trial_id != trial:
                     raise Rejected("invalid", f"trial {msg.header.trial_id!r}")
                 self.seqs.check(key, msg)
             except Rejected as exc:

@@ -18,7 +18,9 @@ from schemas import (
     TOPICS,
     ArbiterOutput,
     AutonomyPlan,
+    EmergencyStop,
     TrialConfig,
+    TrialControl,
     WheelCommand,
     WheelState,
     WorkloadEstimate,
@@ -76,7 +78,7 @@ class SteeringPid:
 class ArbiterCore(Core):
     name = "arbiter"
     period_s = TOPICS["wheel/command"].period_s  # the rate of its output (topic table)
-    inputs = ("wheel/state", "autonomy/plan", "workload/estimate")
+    inputs = ("wheel/state", "autonomy/plan", "workload/estimate", "system/estop", "trial/control")
     outputs = ("wheel/command", "arbiter/output")
 
     def __init__(
@@ -93,7 +95,11 @@ class ArbiterCore(Core):
         self.t_prev: float | None = None
         self.healthy_since: float | None = None
         self.was_engaged = False
-        self.requested_since: float | None = None  # engage requested, wheel not yet engaged
+        self.permitted = True  # the permission to actuate (lost on a torque-path fault)
+        self.lost_because = ""
+        self.button_prev = False
+        self.engage_prev = False
+        self.t_first: float | None = None
 
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         dt = self.period_s if self.t_prev is None else max(0.0, t_s - self.t_prev)
@@ -143,43 +149,7 @@ class ArbiterCore(Core):
         tau_ff = beta * tau_a
         if not math.isfinite(tau_ff):
             tau_ff, tau_a, flags = 0.0, 0.0, [*flags, "non-finite"]
-        # Engagement is requested only after the inputs have been healthy for a settle time, so
-        # the wheel gateway sees released (engage=False) commands first and then one rising edge.
-        # When the wheel drops out after having been engaged (its watchdog tripped, or it
-        # restarted), the request is lowered and raised again only after a new settle time: a
-        # fresh rising edge, never a command that finds the motor engaged by surprise. The trial
-        # is flagged (`wheel-disengaged`).
-        healthy = plan_ok and wheel_ok
-        if isinstance(wheel, WheelState) and wheel.engaged:
-            self.was_engaged = True
-            self.requested_since = None
-        dropped = (
-            self.was_engaged
-            and isinstance(wheel, WheelState)
-            and not wheel.engaged
-            and self.requested_since is not None
-            and t_s - self.requested_since > self.p.engage_settle_s
-        )
-        if dropped:
-            flags.append("wheel-disengaged")
-            self.healthy_since = None
-            self.requested_since = None
-        elif healthy and self.healthy_since is None:
-            self.healthy_since = t_s
-        elif not healthy:
-            self.healthy_since = None
-        engage = (
-            healthy
-            and not dropped
-            and self.healthy_since is not None
-            and t_s - self.healthy_since >= self.p.engage_settle_s - 1e-9
-        )
-        if (
-            engage
-            and self.requested_since is None
-            and not (isinstance(wheel, WheelState) and wheel.engaged)
-        ):
-            self.requested_since = t_s
+        engage = self._engagement(t_s, inp, wheel, wheel_ok, flags)
         valid = engage and not fell_back
         cmd = WheelCommand(header=unstamped(valid=engage), tau_ff_nm=float(tau_ff), engage=engage)
         out = ArbiterOutput(
@@ -200,6 +170,88 @@ class ArbiterCore(Core):
             flags=flags,
         )
         return [("wheel/command", cmd), ("arbiter/output", out)]
+
+    def _engagement(
+        self,
+        t_s: float,
+        inp: Inputs,
+        wheel: WheelState | object | None,
+        wheel_ok: bool,
+        flags: list[str],
+    ) -> bool:
+        """Whether to ask the wheel gateway to engage the motor.
+
+        Engagement is requested only after the wheel has been present for a settle time, so the
+        wheel gateway sees released (engage=False) commands first and then one rising edge (its
+        envelope engages only on one). A torque-path fault takes away the permission to actuate
+        (opendbc/panda's rule: a fault clears it and only a fresh human action gives it back):
+        the wheel disengaged by itself (its watchdog tripped, it restarted, its torque sensor was
+        lost), the wheel lost for longer than `wheel_lost_after_s`, the emergency stop, this
+        arbiter restarted in the middle of a trial. The permission comes back on a fresh press
+        of the driver's resume button or the experimenter's resume (`TrialConfig.reengage`), and
+        the settle time runs again. Data fallbacks (workload unknown, plan stale) only flag:
+        tau_a is 0 meanwhile and the motor stays engaged."""
+        p = self.p
+        ws = wheel if isinstance(wheel, WheelState) else None
+        if self.t_first is None:
+            self.t_first = t_s
+            if t_s > p.restart_grace_s:  # started in the middle of a trial: a restart
+                self._lose("arbiter-restarted")
+        stop = inp.latest("system/estop")
+        estop = isinstance(stop, EmergencyStop) and stop.active
+        if estop:
+            self._lose("estop")
+        age = inp.trackers["wheel/state"].age(t_s)
+        present = ws is not None and age is not None and age <= p.wheel_lost_after_s
+        if self.was_engaged and not present:
+            self._lose("wheel-lost")
+        if ws is not None and ws.engaged:
+            self.was_engaged = True
+        # the wheel let go while we asked for it: its watchdog tripped, it restarted, or its
+        # envelope saw a fault (the torque sensor)
+        dropped = self.was_engaged and ws is not None and not ws.engaged and self.engage_prev
+        if dropped:
+            flags.append("wheel-disengaged")
+            self._lose("wheel-disengaged")
+            self.was_engaged = False
+        elif self.was_engaged and ws is not None and wheel_ok and not ws.header.valid:
+            self._lose("torque-sensor-lost")
+        # the fresh actions that give the permission back
+        pressed = ws is not None and ws.resume_button
+        rising = pressed and not self.button_prev
+        self.button_prev = pressed
+        controls = inp.drain("trial/control")
+        resumed = any(isinstance(c, TrialControl) and c.command == "resume" for c in controls)
+        allowed = self.cfg.reengage
+        by_button = rising and allowed in ("button", "either")
+        by_experimenter = resumed and allowed in ("experimenter", "either")
+        if not self.permitted and not estop and (by_button or by_experimenter):
+            self.permitted = True
+            self.lost_because = ""
+            self.healthy_since = None
+            self.was_engaged = False
+        if not self.permitted:
+            flags.append("awaiting-resume")
+            if self.lost_because and self.lost_because not in flags:
+                flags.append(self.lost_because)
+        ready = self.permitted and present
+        if ready and self.healthy_since is None:
+            self.healthy_since = t_s
+        elif not ready:
+            self.healthy_since = None
+        engage = (
+            ready
+            and self.healthy_since is not None
+            and t_s - self.healthy_since >= p.engage_settle_s - 1e-9
+        )
+        self.engage_prev = engage
+        return engage
+
+    def _lose(self, why: str) -> None:
+        if self.permitted:
+            self.permitted = False
+            self.lost_because = why
+        self.healthy_since = None
 
     def shutdown(self, t_s: float) -> list[Output]:
         return [

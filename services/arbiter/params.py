@@ -22,3 +22,7 @@ class ArbiterParams(Params):
     beta_max: float = Field(gt=0)
     use_torque_magnitude: bool
     engage_settle_s: float = Field(ge=0)
+    #: the wheel missing this long after the motor was engaged is a torque-path fault
+    wheel_lost_after_s: float = Field(gt=0)
+    #: an arbiter whose first step comes later than this into a trial was restarted
+    restart_grace_s: float = Field(gt=0)

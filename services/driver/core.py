@@ -17,6 +17,7 @@ from pydantic import Field
 from masc.runtime.config import Params, load_params
 from masc.runtime.core import Core, Inputs, Output
 from schemas import TOPICS, HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
+from world.station import ResumePress
 from world.steering import SteeringParams
 from world.track import Track, lane_change_offset, load_track
 
@@ -49,6 +50,7 @@ class DriverCore(Core):
         self, cfg: TrialConfig, params: DriverParams | None = None, track: Track | None = None
     ) -> None:
         self.kind = cfg.driver
+        self.resume = ResumePress()
         if self.kind not in ("hands-off", "preview"):
             raise ValueError(f"DriverCore handles hands-off and preview, not {self.kind!r}")
         self.p = (params or load_params("driver", DriverParams)).preview
@@ -77,6 +79,8 @@ class DriverCore(Core):
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         veh = inp.fresh("vehicle/state", t_s)
         wheel = inp.fresh("wheel/state", t_s)
+        # a person at the wheel presses resume when it has stopped assisting (after a fault)
+        resume = self.resume.step(t_s, isinstance(wheel, WheelState) and wheel.engaged)
         if (
             self.kind == "hands-off"
             or not isinstance(veh, VehicleState)
@@ -86,7 +90,10 @@ class DriverCore(Core):
                 (
                     "driver/torque",
                     HumanTorque(
-                        header=unstamped(), tau_h_nm=0.0, hands_on=self.kind != "hands-off"
+                        header=unstamped(),
+                        tau_h_nm=0.0,
+                        hands_on=self.kind != "hands-off",
+                        resume=resume,
                     ),
                 )
             ]
@@ -97,6 +104,5 @@ class DriverCore(Core):
             - p.arm_damping_nm_s_per_rad * wheel.rate_radps
         )
         tau = min(max(tau, -p.torque_max_nm), p.torque_max_nm)
-        return [
-            ("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=float(tau), hands_on=True))
-        ]
+        msg = HumanTorque(header=unstamped(), tau_h_nm=float(tau), hands_on=True, resume=resume)
+        return [("driver/torque", msg)]

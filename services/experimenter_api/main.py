@@ -46,6 +46,10 @@ class Runtime:
         self.supervisor: subprocess.Popen[bytes] | None = None
         self.session: Any = None
         self.bus: Any = None
+        self.estop_active = False
+        self.estop_reason = ""
+        self._estop_bus: Any = None
+        self._estop_thread: Any = None
 
     def start(self) -> None:
         from masc.runtime.bus import Bus, BusArgs, open_session
@@ -129,6 +133,44 @@ class Runtime:
             and res["g29_window_deg"] == 90.0
         )
         return res, ok
+
+    def estop(self, active: bool, reason: str = "") -> None:
+        """The emergency stop on the bus, at once and then at 1 Hz while active (a process that
+        starts later learns it); released only explicitly. Independent of the session engine."""
+        import threading
+
+        from masc.lab.estop import publish
+
+        if self.session is None:
+            raise RuntimeError("no bus: the service runs without a deployment")
+        from masc.runtime.bus import Bus
+
+        if self._estop_bus is None:
+            self._estop_bus = Bus(self.session, "experimenter_api", "")
+        self.estop_active = active
+        self.estop_reason = reason
+        publish(self._estop_bus, active, reason)
+        if active and (self._estop_thread is None or not self._estop_thread.is_alive()):
+
+            def repeat() -> None:
+                while self.estop_active and self.session is not None:
+                    time.sleep(1.0)
+                    if self.estop_active:
+                        publish(self._estop_bus, True, self.estop_reason)
+
+            self._estop_thread = threading.Thread(target=repeat, daemon=True, name="estop")
+            self._estop_thread.start()
+
+    def resume(self, trial_id: str) -> None:
+        """The experimenter lets the torque path of the attempt under way engage again."""
+        from masc.runtime.bus import Bus
+        from schemas import TrialControl, unstamped
+
+        if self.session is None:
+            raise RuntimeError("no bus: the service runs without a deployment")
+        bus = Bus(self.session, "experimenter_api", trial_id)
+        bus.publish("trial/control", TrialControl(header=unstamped(), command="resume"), 0.0)
+        bus.close()
 
     def bus_state(self) -> str:
         if self.session is None:

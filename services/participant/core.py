@@ -35,6 +35,7 @@ from schemas import (
     unstamped,
 )
 from schemas.survey import ParticipantReport
+from world.station import ResumePress
 from world.steering import SteeringParams
 from world.track import Track, load_track
 from world.vehicle import vehicle_footprint
@@ -71,6 +72,7 @@ class ParticipantCore(Core):
         track: Track | None = None,
     ) -> None:
         self.cfg = cfg
+        self.resume = ResumePress()
         # its own car's half width, for noticing a hit on the display
         self.half_width_m = 0.5 * vehicle_footprint().width_m
         self.p = params or load_participant_params()
@@ -233,6 +235,8 @@ class ParticipantCore(Core):
                     paddle_left=self._paddle[0],
                     paddle_right=self._paddle[1],
                     pedal=pedal,
+                    # the wheel stopped assisting (a fault): it presses the resume button
+                    resume=self.resume.step(t_s, isinstance(wheel, WheelState) and wheel.engaged),
                 ),
             )
         )

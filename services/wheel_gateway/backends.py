@@ -46,6 +46,8 @@ class WheelReading:
     paddle_left: bool
     paddle_right: bool
     pedal: float
+    #: the resume button (a fresh press lets the torque path engage again after a fault)
+    resume: bool = False
     #: the torque reading is real (a sensor that is present, alive and passed its checks)
     tau_h_ok: bool = True
     #: the device answered (no I/O error)
@@ -109,6 +111,7 @@ class SimulatedWheelBackend(WheelBackend):
             tau_h_nm=self.sensor.read(tau_h),
             paddle_left=h is not None and h.paddle_left,
             paddle_right=h is not None and h.paddle_right,
+            resume=h is not None and h.resume,
             pedal=float(h.pedal) if h is not None else 0.0,
         )
 
@@ -157,6 +160,7 @@ class G29Backend(WheelBackend):
         self.pedal_code = resolve_code(p.pedal_axis)
         self.left_code = resolve_code(p.paddle_left_button)
         self.right_code = resolve_code(p.paddle_right_button)
+        self.resume_code = resolve_code(p.resume_button)
         caps = dev.capabilities()
         if ec.FF_CONSTANT not in caps.get(ec.EV_FF, []):
             raise RuntimeError(f"{getattr(dev, 'path', dev)}: no FF_CONSTANT force feedback")
@@ -169,6 +173,7 @@ class G29Backend(WheelBackend):
         keys = set(dev.active_keys())
         self.left = self.left_code in keys
         self.right = self.right_code in keys
+        self.resume = self.resume_code in keys
         self.ok = True
         self.t_prev: float | None = None
         self.angle_prev = 0.0
@@ -196,6 +201,8 @@ class G29Backend(WheelBackend):
                     self.left = ev.value != 0
                 elif ev.code == self.right_code:
                     self.right = ev.value != 0
+                elif ev.code == self.resume_code:
+                    self.resume = ev.value != 0
 
     def device_angle(self) -> float:
         lo, hi = self.steer_range
@@ -222,6 +229,7 @@ class G29Backend(WheelBackend):
             tau_h_nm=0.0,
             paddle_left=bool(self.left),
             paddle_right=bool(self.right),
+            resume=bool(self.resume),
             pedal=pedal_fraction(self.raw_pedal, lo, hi, self.p.pedal_inverted),
             tau_h_ok=False,
             ok=self.ok,

@@ -17,7 +17,15 @@ from typing import Any
 
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
-from schemas import TOPICS, HumanTorque, TrialConfig, WheelCommand, WheelState, unstamped
+from schemas import (
+    TOPICS,
+    EmergencyStop,
+    HumanTorque,
+    TrialConfig,
+    WheelCommand,
+    WheelState,
+    unstamped,
+)
 
 from .backends import SimulatedWheelBackend, WheelBackend, WheelReading
 from .envelope import EnvelopeStatus, TorqueEnvelope
@@ -40,7 +48,7 @@ def _bounded(x: float, lim: float) -> tuple[float, bool]:
 class WheelGatewayCore(Core):
     name = "wheel_gateway"
     period_s = TOPICS["wheel/state"].period_s  # the rate of its output (topic table)
-    inputs = ("wheel/command", "driver/torque")
+    inputs = ("wheel/command", "driver/torque", "system/estop")
     outputs = ("wheel/state",)
 
     def __init__(
@@ -60,6 +68,7 @@ class WheelGatewayCore(Core):
         self.deadlines = {"wheel/command": self.p.envelope.command_deadline_s}
         self.status: EnvelopeStatus | None = None
         self.closed = False
+        self.estop = False
 
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         if self.closed:
@@ -77,8 +86,16 @@ class WheelGatewayCore(Core):
         else:
             tau_cmd, engage, age = None, False, None
         tau_h = reading.tau_h_nm if (reading.ok and reading.tau_h_ok) else None
+        stop = inp.latest("system/estop")
+        self.estop = isinstance(stop, EmergencyStop) and stop.active
+        if self.estop:
+            # the emergency stop: exactly zero now, and a fresh rising edge after its release
+            self.envelope.stop()
+            engage = False
 
         st = self.envelope.step(t_s, tau_cmd, engage, age, tau_h)
+        if self.estop:
+            self.envelope.stop()  # not even armed: a fresh edge after the release
         self.status = st
         self.backend.apply(st.tau_ff_nm, t_s)
         state = self._state(reading, st.tau_ff_nm, st.engaged, st.watchdog_tripped)
@@ -102,6 +119,8 @@ class WheelGatewayCore(Core):
             paddle_right=bool(r.paddle_right),
             pedal=pedal,
             backend=self.backend.name[:32],
+            resume_button=bool(r.resume),
+            estop=self.estop,
         )
 
     def shutdown(self, t_s: float) -> list[Output]:

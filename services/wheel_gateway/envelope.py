@@ -93,6 +93,14 @@ class TorqueEnvelope:
         self.t_prev: float | None = None
         self.history: deque[tuple[float, float]] = deque()
 
+    def stop(self) -> None:
+        """The emergency stop: output exactly 0 at once (not ramped), disengaged, and engaging
+        again needs a fresh rising edge."""
+        self.mode = Mode.DISENGAGED
+        self.out = 0.0
+        self.armed = False
+        self.history.clear()
+
     # -- the rules --------------------------------------------------------------------------
 
     def _disengage(self, fault: bool) -> None:

@@ -80,6 +80,7 @@ class G29Params(Params):
     pedal_inverted: bool
     paddle_left_button: str
     paddle_right_button: str
+    resume_button: str
     rate_filter_tau_s: float = Field(gt=0.0)
 
     @model_validator(mode="after")

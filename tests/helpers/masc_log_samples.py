@@ -153,6 +153,8 @@ def _fields(key: str, i: int, t: float) -> dict:
     if key == "recorder/attempt":
         return dict(state="finished", log_dir="logs/sub-01/sub-01-t01-a0", messages=i,
                     refused={"invalid": 1}, metrics={"completed": True, "faults": ""})  # fmt: skip
+    if key == "system/estop":
+        return dict(active=True, reason="test")
     if key == "participant/report":
         return dict(values={"tlx_raw": 40.0, "trust_scale": 5.0})
     if key == "display/status":

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter
+from fastapi import APIRouter, Depends
 from pydantic import BaseModel, ConfigDict, Field
 
-from ..deps import Experimenter, SessionId, Sessions
+from ..deps import Experimenter, SessionId, Sessions, get_runtime
+from ..errors import Invalid
 
 router = APIRouter(prefix="/api/sessions/{sid}", tags=["trials"])
 
@@ -46,6 +47,21 @@ def restart(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -
 def stop(sid: SessionId, _: Experimenter, sessions: Sessions, body: Reason) -> dict[str, Any]:
     """End the attempt now and keep it (it counts as run: the session moves on)."""
     sessions.control(sid, "stop", body.reason)
+    return sessions.state(sid)
+
+
+@router.post("/trial/resume", status_code=202)
+def resume(
+    sid: SessionId, _: Experimenter, sessions: Sessions, rt: Annotated[Any, Depends(get_runtime)]
+) -> dict[str, Any]:
+    """Let the torque path of the attempt under way engage again after a fault (where the
+    study's `reengage` allows the experimenter)."""
+    running = sessions.state(sid)["running"]
+    if running is None:
+        raise Invalid("no attempt under way")
+    if rt is None or rt.session is None:
+        raise Invalid("no deployment on this service's bus")
+    rt.resume(running)
     return sessions.state(sid)
 
 

@@ -5,7 +5,15 @@ import math
 import pytest
 
 from masc.runtime.core import Inputs
-from schemas import AutonomyPlan, TrialConfig, WheelState, WorkloadEstimate, unstamped
+from schemas import (
+    AutonomyPlan,
+    EmergencyStop,
+    TrialConfig,
+    TrialControl,
+    WheelState,
+    WorkloadEstimate,
+    unstamped,
+)
 from services.arbiter.consolidation import beta_adaptive
 from services.arbiter.core import ArbiterCore, plan_sample
 
@@ -136,25 +144,115 @@ def test_engage_after_settle_with_single_rising_edge():
     assert all(seen[first:]) and not any(seen[:first])
 
 
-def test_wheel_dropout_gets_a_fresh_rising_edge():
-    """After the wheel disengages (watchdog), the request goes low for a settle time and rises
-    again: the envelope re-engages only on such a fresh edge."""
+def _drive(core, inp, ks, wheel_at, controls=None):
+    """Step the arbiter at 100 Hz over tick range `ks`; wheel_at(k) -> WheelState or None."""
+    seq = []
+    for k in ks:
+        t = k * 0.01
+        w = wheel_at(k)
+        if w is not None:
+            inp.deliver("wheel/state", w, t)
+        for key, msg in (controls or {}).get(k, []):
+            inp.deliver(key, msg, t)
+        outs = dict(core.step(t, inp))
+        inp.clear_queues()
+        cmd, out = outs["wheel/command"], outs["arbiter/output"]
+        seq.append((t, cmd.engage, out.flags))
+    return seq
+
+
+def _wheel(engaged, resume=False):
+    w = wheel(0.0)
+    w.engaged, w.resume_button = engaged, resume
+    return w
+
+
+def test_wheel_dropout_needs_the_resume_button():
+    """After the wheel disengages by itself (its watchdog tripped) the permission is gone: no
+    request rises again until a fresh press of the resume button, then after a settle time."""
     core = ArbiterCore(TrialConfig())
     inp = Inputs(core.inputs)
-    inp.deliver("autonomy/plan", plan(n=400), 0.0)
-    engaged = True
-    seq = []
-    for k in range(300):
-        t = k * 0.01
-        w = wheel(0.0)
-        w.engaged = engaged if k >= 40 else False
-        if 100 <= k < 200:
-            w.engaged = False  # the wheel dropped out at t = 1 s
-        inp.deliver("wheel/state", w, t)
-        outs = dict(core.step(t, inp))
-        cmd, out = outs["wheel/command"], outs["arbiter/output"]
-        seq.append((t, cmd.engage, "wheel-disengaged" in out.flags))
-    low = [t for t, e, _ in seq if 1.0 < t < 2.0 and not e]
-    assert low, "request lowered after the drop-out"
-    assert any(f for _, _, f in seq)
-    assert seq[-1][1] is True
+    inp.deliver("autonomy/plan", plan(n=600), 0.0)
+
+    def w(k):
+        engaged = 40 <= k < 100 or k >= 340
+        return _wheel(engaged, resume=k in (300, 301))
+
+    seq = _drive(core, inp, range(500), w)
+    assert any(e for t, e, _ in seq if t < 1.0)
+    after = [(t, e, f) for t, e, f in seq if 1.1 < t < 3.0]
+    assert after and not any(e for _, e, _ in after), "no re-engagement without the driver"
+    assert all("awaiting-resume" in f for _, _, f in after)
+    assert any("wheel-disengaged" in f for _, _, f in seq)
+    first = next(t for t, e, _ in seq if t >= 3.0 and e)
+    assert first >= 3.0 + core.p.engage_settle_s - 0.011, "a settle time after the press"
+    assert seq[-1][1] is True and "awaiting-resume" not in seq[-1][2]
+
+
+@pytest.mark.parametrize("reengage", ["button", "experimenter", "either"])
+def test_who_may_resume(reengage):
+    core = ArbiterCore(TrialConfig(reengage=reengage))
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(n=600), 0.0)
+    resume = TrialControl(header=unstamped(), command="resume")
+
+    def w(k):
+        return _wheel(40 <= k < 100 or k >= 340, resume=k == 200)
+
+    seq = _drive(core, inp, range(400), w, {250: [("trial/control", resume)]})
+    by_button = any(e for t, e, _ in seq if 2.0 < t < 2.5)
+    assert by_button == (reengage in ("button", "either"))
+    assert seq[-1][1] is True or (reengage == "button" and not by_button)
+    if reengage == "experimenter":
+        assert seq[-1][1] is True, "the experimenter's resume"
+
+
+def test_emergency_stop_clears_the_permission_and_holds_it():
+    core = ArbiterCore(TrialConfig())
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(n=600), 0.0)
+    on = EmergencyStop(header=unstamped(), active=True, reason="test")
+    off = EmergencyStop(header=unstamped(), active=False)
+    seq = _drive(
+        core,
+        inp,
+        range(400),
+        lambda k: _wheel(40 <= k < 100, resume=k == 150),
+        {100: [("system/estop", on)], 200: [("system/estop", off)]},
+    )
+    assert any(e for t, e, _ in seq if t < 1.0)
+    assert not any(e for t, e, _ in seq if t >= 1.0), "no request during or after the stop"
+    assert all("estop" in f for t, _, f in seq if 1.0 <= t < 2.0)
+    # a press during the stop does not count; released, it still waits for a fresh action
+    assert all("awaiting-resume" in f for t, _, f in seq if t >= 2.0)
+
+
+def test_short_wheel_gap_and_plan_loss_only_flag():
+    """Data fallbacks keep the motor engaged: a late wheel state (< wheel_lost_after_s) or a
+    plan that runs out set tau_a to 0 but take no permission away."""
+    core = ArbiterCore(TrialConfig())
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(n=30), 0.0)  # the plan runs out at 1.5 s
+    seq = _drive(core, inp, range(300), lambda k: None if 100 <= k < 110 else _wheel(k >= 40))
+    late = [(e, f) for t, e, f in seq if t > 0.5]
+    assert all(e for e, _ in late), "engaged throughout"
+    assert not any("awaiting-resume" in f for _, f in late)
+    assert any("plan-expired" in f or "plan-stale" in f for _, f in late)
+
+
+def test_a_lost_wheel_is_a_fault():
+    core = ArbiterCore(TrialConfig())
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(n=600), 0.0)
+    seq = _drive(core, inp, range(200), lambda k: None if 100 <= k < 140 else _wheel(k >= 40))
+    assert any("wheel-lost" in f for _, _, f in seq)
+    assert not seq[-1][1] and "awaiting-resume" in seq[-1][2]
+
+
+def test_an_arbiter_started_mid_trial_waits_for_the_resume():
+    core = ArbiterCore(TrialConfig())
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(t0=10.0, n=600), 10.0)
+    seq = _drive(core, inp, range(1000, 1100), lambda k: _wheel(False))
+    assert not any(e for _, e, _ in seq)
+    assert "arbiter-restarted" in seq[-1][2]

@@ -65,7 +65,8 @@ def hands(tau=0.0, **kw):
 def test_core_contract():
     c = WheelGatewayCore(TrialConfig())
     assert c.name == "wheel_gateway" and c.period_s == 0.01
-    assert c.inputs == ("wheel/command", "driver/torque") and c.outputs == ("wheel/state",)
+    assert c.inputs == ("wheel/command", "driver/torque", "system/estop")
+    assert c.outputs == ("wheel/state",)
     assert c.deadlines["wheel/command"] == TOPICS["wheel/command"].deadline_s
     assert all(TOPICS[k].may_publish(c.name) for k in c.outputs)
     assert isinstance(c.backend, SimulatedWheelBackend) and c.backend.name == "sim"
@@ -232,3 +233,38 @@ def test_params_instance_is_used_as_is():
     p = PARAMS.model_copy(update={"envelope": ENV.model_copy(update={"command_deadline_s": 0.2})})
     c = WheelGatewayCore(TrialConfig(), params=p)
     assert c.p is p and c.deadlines["wheel/command"] == 0.2
+
+
+def test_emergency_stop_zeroes_at_once_and_needs_a_fresh_edge():
+    from schemas import EmergencyStop
+
+    c = WheelGatewayCore(TrialConfig())
+    inp = Inputs(c.inputs, c.deadlines)
+
+    def step(k, engage=True, tau=2.0):
+        t = k * 0.01
+        inp.deliver(
+            "wheel/command",
+            WheelCommand(header=unstamped(valid=engage), tau_ff_nm=tau, engage=engage),
+            t,
+        )
+        inp.deliver("driver/torque", hands(0.0, resume=k == 150), t)
+        (_, st) = c.step(t, inp)[0]
+        inp.clear_queues()
+        return st
+
+    step(0, engage=False)
+    for k in range(1, 60):
+        st = step(k)
+    assert st.engaged and st.tau_ff_applied_nm > 1.0
+    inp.deliver("system/estop", EmergencyStop(header=unstamped(), active=True), 0.6)
+    st = step(60)
+    assert st.tau_ff_applied_nm == 0.0 and not st.engaged and st.estop  # at once, not ramped
+    for k in range(61, 100):
+        assert step(k).tau_ff_applied_nm == 0.0
+    inp.deliver("system/estop", EmergencyStop(header=unstamped(), active=False), 1.0)
+    st = step(100)
+    assert not st.engaged and not st.estop, "released: engaging again needs a fresh edge"
+    step(101, engage=False)
+    assert step(102).engaged
+    assert step(150).resume_button  # the simulated participant's resume press reaches the state
