@@ -35,6 +35,20 @@ class ProcessInfo(Strict):
     state: Literal["starting", "running", "exited", "crashed", "restarting", "stopped"]
     restarts: Annotated[int, Field(ge=0)]
     exit_code: int | None
+    #: times the supervisor found it hung (no heartbeat) and killed it
+    hangs: Annotated[int, Field(ge=0)] = 0
+
+
+class Heartbeat(Message):
+    """A process's main loop is turning (5 Hz). The supervisor kills a process whose heartbeat
+    stops (hung: SIGSTOP, a deadlock) and restarts it; the wheel gateway and the arbiter put the
+    torque to zero and exit when the supervisor's own heartbeat stops."""
+
+    process: Name
+    pid: Annotated[int, Field(ge=0)]
+    #: the next beat may come this much later: the process is about to block on a bounded step
+    #: (building an attempt's core: the NMPC's solver). 0 in the turning loop.
+    busy_s: Annotated[float, Field(ge=0.0, le=120.0)] = 0.0
 
 
 class ProcessStates(Message):

@@ -23,6 +23,7 @@ from .survey import ParticipantReport
 from .system import (
     ClockTick,
     EmergencyStop,
+    Heartbeat,
     ProcessStates,
     RecorderReport,
     ServiceStatus,
@@ -84,6 +85,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("sim/ack", StepAck, 0.0, False, ("*",)),
         _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner"), any_trial=True),
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
+        _T("system/heartbeat", Heartbeat, 5.0, False, ("*",), deadline_s=1.0, any_trial=True),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
         _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
         _T(

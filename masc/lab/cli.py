@@ -163,6 +163,8 @@ def cmd_up(a: argparse.Namespace) -> int:
     try:
         with open_session(launcher.bus_args) as session:
             bus = Bus(session, "launcher", "")
+            launcher.attach(bus)  # heartbeats: hung processes found, the supervisor's own sent
+            next_states = 0.0
             while not stop.set:
                 states = launcher.poll()
                 for s in states:
@@ -172,12 +174,14 @@ def cmd_up(a: argparse.Namespace) -> int:
                             flush=True,
                         )
                         last[s.name] = s.state
-                bus.publish(
-                    "system/processes",
-                    ProcessStates(header=unstamped(), profile=profile.name, processes=states),
-                    0.0,
-                )
-                stop.event.wait(1.0)
+                if time.monotonic() >= next_states:
+                    next_states = time.monotonic() + 1.0
+                    bus.publish(
+                        "system/processes",
+                        ProcessStates(header=unstamped(), profile=profile.name, processes=states),
+                        0.0,
+                    )
+                stop.event.wait(0.05)
             bus.close()
     except KeyboardInterrupt:
         pass

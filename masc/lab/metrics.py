@@ -72,7 +72,11 @@ TEXT_KEYS = ("faults",)
 
 #: Arbiter flags that mark a trial as faulted once shared control had been running.
 FAULT_FLAGS = ("plan-stale", "plan-expired", "wheel-stale", "wheel-disengaged",
-               "autonomy-safe-stop", "non-finite")  # fmt: skip
+               "autonomy-safe-stop", "non-finite", "awaiting-resume", "wheel-lost",
+               "torque-sensor-lost", "arbiter-restarted", "estop",
+               "supervisor-lost")  # fmt: skip
+#: workload-unknown counts once the estimate had been ok (its in-trial calibration at the start
+#: of a trial is not a fault); the other flags of the log's system topics, see _system_faults
 
 
 @dataclass(frozen=True)
@@ -213,11 +217,20 @@ def metrics_and_trace(
     outcomes: dict[int, schemas.SurveillanceOutcome] = {}
     faults: set[str] = set()
     engaged_once = False
+    workload_seen = False
+    system = _SystemFaults()
     for key, msg, _log_ns in messages:
+        system.see(key, msg)
         if key == "arbiter/output" and isinstance(msg, schemas.ArbiterOutput):
             engaged_once = engaged_once or (msg.plan_ok and msg.wheel_ok)
+            workload_seen = workload_seen or msg.workload_ok
             if engaged_once:
                 faults.update(f for f in msg.flags if f in FAULT_FLAGS)
+                if workload_seen and "workload-unknown" in msg.flags:
+                    faults.add("workload-unknown")
+        elif key == "autonomy/speed_limit" and isinstance(msg, schemas.SpeedLimit):
+            if engaged_once and msg.fallback and workload_seen:
+                faults.add("speed-limit-fallback")
         elif key == "wheel/state" and isinstance(msg, schemas.WheelState):
             if msg.engaged:
                 engaged_once = True
@@ -234,6 +247,7 @@ def metrics_and_trace(
         elif key == "surveillance/outcome" and isinstance(msg, schemas.SurveillanceOutcome):
             outcomes[msg.set_id] = msg  # one outcome per image set; a re-score replaces it
 
+    faults |= system.faults()
     events.sort(key=lambda ev: ev.header.t_sim_s)
     t_states = sorted(m.header.t_sim_s for m in states)
     started = [ev.header.t_sim_s for ev in events if ev.kind == "started"]
@@ -288,7 +302,48 @@ METRIC_TOPICS = (
     "vehicle/event",
     "surveillance/outcome",
     "arbiter/output",
+    "autonomy/speed_limit",
+    "system/processes",
+    "system/status",
 )
+
+
+class _SystemFaults:
+    """What the system topics of a real-time trial's log say went wrong once the trial ran:
+    a process restarted or found hung (system/processes), sequence gaps or rejected messages in
+    any service's inputs (system/status: counts that grew during the trial)."""
+
+    def __init__(self) -> None:
+        self.restarts: dict[str, tuple[int, int]] = {}  # first seen, last seen
+        self.hangs: dict[str, tuple[int, int]] = {}
+        self.gaps: dict[str, tuple[int, int]] = {}
+        self.rejected: dict[str, tuple[int, int]] = {}
+
+    @staticmethod
+    def _track(d: dict[str, tuple[int, int]], name: str, n: int) -> None:
+        first = d.get(name, (n, n))[0]
+        d[name] = (first, n)
+
+    def see(self, key: str, msg: schemas.Message) -> None:
+        if key == "system/processes" and isinstance(msg, schemas.ProcessStates):
+            for p in msg.processes:
+                self._track(self.restarts, p.name, p.restarts)
+                self._track(self.hangs, p.name, p.hangs)
+        elif key == "system/status" and isinstance(msg, schemas.ServiceStatus):
+            name = msg.process or msg.service
+            self._track(self.gaps, name, sum(msg.seq_gaps.values()))
+            self._track(self.rejected, name, sum(msg.rejected.values()))
+
+    def faults(self) -> set[str]:
+        out: set[str] = set()
+        grew = [n for n, (a, b) in self.restarts.items() if b > a]
+        out.update(f"process-restart:{n}" for n in grew)
+        out.update(f"process-hung:{n}" for n, (a, b) in self.hangs.items() if b > a)
+        if any(b > a for a, b in self.gaps.values()):
+            out.add("seq-gaps")
+        if any(b > a for a, b in self.rejected.values()):
+            out.add("rejected-messages")
+        return out
 
 
 def log_geometry(path: str | os.PathLike[str]) -> tuple[list[float], float | None]:

@@ -38,6 +38,12 @@ from schemas import (
 StartOn = Literal["auto", "pedal", "experimenter"]
 Command = Literal["start", "restart", "abort", "stop"]
 END_EVENTS = ("finished", "rollover")
+#: why an attempt ended that makes it interrupted (kept, flagged, run again)
+INTERRUPTED = ("not-ready", "recorder-lost", "vehicle-lost", "process-lost")
+#: no vehicle state for this long during an attempt: the vehicle or the router is lost
+VEHICLE_LOST_S = 2.0
+#: ... counted from this far into the attempt (its first states take a moment)
+VEHICLE_GRACE_S = 3.0
 PEDAL_PRESSED = 0.5
 
 
@@ -100,6 +106,8 @@ class RealtimeExecutor:
         self.on_tick = on_tick
         self.progress = progress
         self._next_states = 0.0
+        if supervisor is not None:
+            supervisor.attach(bus)  # heartbeats: hung processes found, the supervisor's own sent
 
     def processes(self, cfg: TrialConfig) -> tuple[list[str], list[str]]:
         """(every process that takes part, the cores among them that must report ready)."""
@@ -111,8 +119,26 @@ class RealtimeExecutor:
         never restarted)."""
         if self.supervisor is None:
             return []
-        states = {p.name: p.state for p in self.supervisor.states()}
-        return [n for n in names if states.get(n) in ("crashed", "exited")]
+        states = {p.name: p for p in self.supervisor.states()}
+        return [
+            f"{n} (exit code {states[n].exit_code})"
+            for n in names
+            if n in states and states[n].state in ("crashed", "exited")
+        ]
+
+    def _restarts(self, name: str) -> int:
+        if self.supervisor is None:
+            return 0
+        return next((p.restarts + p.hangs for p in self.supervisor.states() if p.name == name), 0)
+
+    def _remote_exited(self, inbox: Any, names: list[str]) -> list[str]:
+        """Processes of `names` that another host's supervisor reports out of restarts."""
+        out = []
+        for r in inbox.poll():
+            if isinstance(r.msg, ProcessStates):
+                out += [p.name for p in r.msg.processes
+                        if p.name in names and p.state in ("crashed", "exited")]  # fmt: skip
+        return out
 
     def _publish_states(self) -> None:
         if self.supervisor is None:
@@ -143,6 +169,8 @@ class RealtimeExecutor:
         wheel = bus.inbox(("wheel/state",), any_trial=True)
         events = bus.inbox(("vehicle/event",))
         report_in = bus.inbox(("recorder/attempt",))
+        vehicle = bus.inbox(("vehicle/state",), maxlen=64)
+        processes = bus.inbox(("system/processes",), any_trial=True)
         times = {"prepare": time.monotonic()}
         prepare = TrialControl(
             header=unstamped(), command="prepare", config=cfg, processes=names, attempt=info
@@ -212,6 +240,9 @@ class RealtimeExecutor:
             hit = False
             lost: RecorderReport | None = None
             t = 0.0
+            last_state: float | None = None
+            drives = not cfg.task_only
+            vehicle_runs = self._restarts("vehicle")
             while True:
                 now = time.monotonic()
                 t = (time.monotonic_ns() - t0_ns) / 1e9
@@ -232,6 +263,22 @@ class RealtimeExecutor:
                     if isinstance(rep, RecorderReport) and rep.state == "failed":
                         lost = rep  # the attempt is not being recorded: end it, rerun it
                         ended = ("recorder-lost", rep.error)
+                if vehicle.poll():
+                    last_state = now
+                if (
+                    drives
+                    and t > VEHICLE_GRACE_S
+                    and (last_state is None or now - last_state > VEHICLE_LOST_S)
+                ):
+                    # the vehicle (or the router, which carries everything) is gone: the
+                    # attempt cannot go on; it is kept, flagged and run again
+                    ended = ("vehicle-lost", f"no vehicle state for {VEHICLE_LOST_S:g} s")
+                if drives and self._restarts("vehicle") != vehicle_runs:
+                    # a restarted vehicle starts the track again: this attempt is over
+                    ended = ("vehicle-lost", "the vehicle's process restarted")
+                gone = self._exited(cores) + self._remote_exited(processes, cores)
+                if gone:
+                    ended = ("process-lost", f"out of restarts: {sorted(set(gone))}")
                 req = request()
                 if req is not None and req[0] != "start":
                     ended = (req[0], req[1])
@@ -250,7 +297,7 @@ class RealtimeExecutor:
                                   interrupted=res.outcome.interrupted)  # fmt: skip
             return res
         finally:
-            for ib in (status, wheel, events, report_in):
+            for ib in (status, wheel, events, report_in, vehicle, processes):
                 ib.undeclare()
 
     def _close(
@@ -287,7 +334,7 @@ class RealtimeExecutor:
             time.sleep(0.02)
         times["report"] = time.monotonic()
         metrics = dict(report.metrics) if report is not None else {}
-        interrupted = why in ("not-ready", "recorder-lost") or (started and report is None)
+        interrupted = why in INTERRUPTED or (started and report is None)
         if report is not None and report.state == "failed":
             interrupted = True
         trial_dir = None

@@ -32,6 +32,7 @@ from typing import Any
 
 from masc.lab.metrics import compute_metrics
 from masc.runtime.bus import Bus, BusArgs, Received, add_bus_args, open_session
+from masc.runtime.heartbeat import Beat
 from masc.runtime.mcaplog import TrialLogWriter, trial_metadata
 from masc.runtime.shell import StopFlag, status_message
 from schemas import TOPICS, RecorderReport, TrialConfig, TrialControl, unstamped
@@ -228,11 +229,13 @@ def main(argv: list[str] | None = None) -> int:
 
         rec = Recorder(bus, Path(a.data), refusals)
         bus.declare_alive()
+        beat = Beat(bus, SERVICE)
         print(f"recorder: writing attempts under {Path(a.data).resolve()}", flush=True)
         next_status = 0.0
         try:
             while not stop.set:
                 now = time.monotonic()
+                beat()
                 for r in ctl.poll():
                     if isinstance(r.msg, TrialControl):
                         rec.control(r.msg, now)

@@ -223,6 +223,7 @@ def run_realtime(
     prof = load_profile(profile)
     launcher = Launcher(prof, PROCESSES, cfg, out, "realtime", port, args)
     launcher.start()
+    restore = signals_interrupt()
     try:
         with open_session(launcher.bus_args) as session:
             bus = Bus(session, "runner", cfg.trial_id)
@@ -241,7 +242,9 @@ def run_realtime(
             res = ex.run(cfg, stop_on_hit=False)
             bus.close()
     finally:
+        # torque to zero (the services' shutdown), the log finished, the router's port free
         launcher.stop()
+        restore()
     if res.ended_by == "not-ready":
         raise RuntimeError(f"{res.reason}; see {launcher.logs}")
     metrics = res.outcome.metrics
@@ -250,6 +253,27 @@ def run_realtime(
         (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     stopped = "vehicle" if res.ended_by in END_EVENTS else res.ended_by
     return TrialResult(out, metrics, res.wall_s, res.sim_s, stopped)
+
+
+def signals_interrupt() -> Callable[[], None]:
+    """SIGTERM and SIGHUP (a closed terminal) stop a supervising runner like Ctrl-C does: its
+    `finally` stops every process it started. Returns the function that restores the handlers."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt(signal.Signals(signum).name)
+
+    old = {s: signal.signal(s, interrupt) for s in (signal.SIGTERM, signal.SIGHUP)}
+
+    def restore() -> None:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+    return restore
 
 
 def run_trial(

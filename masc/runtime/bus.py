@@ -153,6 +153,7 @@ class Inbox:
         self.last_seq: dict[str, int] = {}
         self.restarts: dict[str, int] = {}  # incarnations seen per source (first one counts 1)
         self.dropped = 0  # raw samples the bounded queue let go when it overflowed
+        self.other_trial = 0  # messages of another attempt, not forwarded
         self.arrived = threading.Event()
         self._subs = []
         prefix = f"{bus.namespace}/"
@@ -198,7 +199,10 @@ class Inbox:
                 trial = self.bus.trial_id
                 scoped = not (self.any_trial or TOPICS[key].any_trial)
                 if trial and scoped and msg.header.trial_id != trial:
-                    raise Rejected("invalid", f"trial {msg.header.trial_id!r}")
+                    # another attempt's message (one in flight at an attempt's start): not bad
+                    # input, not forwarded, counted apart
+                    self.other_trial += 1
+                    continue
                 self.seqs.check(key, msg)
             except Rejected as exc:
                 self.rejected[key] += 1

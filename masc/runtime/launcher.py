@@ -17,8 +17,9 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from masc.runtime.bus import BusArgs
+from masc.runtime.bus import Bus, BusArgs, Inbox
 from masc.runtime.config import REPO_ROOT
+from masc.runtime.heartbeat import HUNG_AFTER_S, SUPERVISOR, Beat, late_after
 from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
@@ -61,6 +62,10 @@ class Proc:
     state: str = "starting"
     restarts: int = 0
     exit_code: int | None = None
+    hangs: int = 0
+    #: the last heartbeat of this incarnation (monotonic s), None before its first
+    beat_at: float | None = None
+    late_after: float = HUNG_AFTER_S
     next_restart: float = 0.0
     history: list[tuple[float, str]] = field(default_factory=list)
 
@@ -72,6 +77,7 @@ class Proc:
             state=self.state,  # type: ignore[arg-type]
             restarts=self.restarts,
             exit_code=self.exit_code,
+            hangs=self.hangs,
         )
 
 
@@ -115,6 +121,15 @@ class Launcher:
         self.logs = self.workdir / "logs"
         self.cfg_path = self.workdir / "trial_config.json"
         self.process_args = process_args or {}
+        self._beats: Inbox | None = None
+        self._beat: Beat | None = None
+
+    def attach(self, bus: Bus) -> None:
+        """Watch the processes' heartbeats on `bus` (a hung process is killed and restarted) and
+        publish the supervisor's own (the torque path stops when it stops)."""
+        if self._beats is None:
+            self._beats = bus.inbox(("system/heartbeat",), any_trial=True)
+            self._beat = Beat(bus, SUPERVISOR)
 
     @property
     def core_names(self) -> list[str]:
@@ -185,11 +200,35 @@ class Launcher:
         fh.close()
         p.state = "running"
         p.exit_code = None
+        p.beat_at = None
         p.history.append((time.monotonic(), "started"))
 
     def poll(self) -> list[ProcessInfo]:
-        """Check every process; restart crashed ones per policy. Returns the table."""
+        """Check every process; kill hung ones (once they have begun to beat: no heartbeat for
+        HUNG_AFTER_S plus what the last beat announced it would be busy for); restart crashed
+        ones per policy. Returns the table."""
         now = time.monotonic()
+        if self._beat is not None:
+            self._beat()
+        if self._beats is not None:
+            by_name = {p.name: p for p in self.procs}
+            for r in self._beats.poll():
+                p = by_name.get(getattr(r.msg, "process", ""))
+                if p is not None and p.popen is not None and r.msg.pid == p.popen.pid:  # type: ignore[attr-defined]
+                    p.beat_at = r.t_recv_mono_ns / 1e9
+                    p.late_after = late_after(r.msg.busy_s)  # type: ignore[attr-defined]
+            for p in self.procs:
+                if (
+                    p.state == "running"
+                    and p.beat_at is not None
+                    and now - p.beat_at > p.late_after
+                    and p.popen is not None
+                    and p.popen.poll() is None
+                ):
+                    p.hangs += 1
+                    p.history.append((now, "hung"))
+                    p.popen.kill()  # SIGKILL: a stopped process cannot handle SIGTERM
+                    p.popen.wait()
         for p in ([self.router] if self.router else []) + self.procs:
             if p.popen is None:
                 continue

@@ -24,6 +24,7 @@ import zenoh
 
 from masc.runtime.bus import Bus, Received
 from masc.runtime.core import Core, Inputs
+from masc.runtime.heartbeat import Beat
 from masc.runtime.ratekeeper import RateKeeper
 from schemas import TOPICS, ClockTick, ServiceStatus, StepAck, TrialConfig, TrialControl, unstamped
 from schemas.system import InputStatus
@@ -45,6 +46,7 @@ class StopFlag:
 
         signal.signal(signal.SIGTERM, handler)
         signal.signal(signal.SIGINT, handler)
+        signal.signal(signal.SIGHUP, handler)  # a closed terminal stops cleanly too
 
     @property
     def set(self) -> bool:
@@ -119,6 +121,7 @@ def run_realtime(
     end: Callable[[], str | None] | None = None,
     process: str = "",
     status_bus: Bus | None = None,
+    beat: Callable[[], None] | None = None,
 ) -> ShellResult:
     """Real-time loop of one core from the trial epoch `t0_mono_ns` (this host's monotonic
     clock) until the process stops, `max_time_s`, or `end()` returns a reason. Inputs are the
@@ -136,6 +139,8 @@ def run_realtime(
     ended_by = "stop"
     # wait for the trial epoch (the runner sets it a little in the future)
     while not stop.set and now() < 0:
+        if beat is not None:
+            beat()
         if end is not None and (why := end()) is not None:
             if inbox is not None:
                 inbox.undeclare()
@@ -164,6 +169,11 @@ def run_realtime(
                 break
             if end is not None and (why := end()) is not None:
                 ended_by = why
+                break
+            if beat is not None:
+                beat()
+            if getattr(core, "exit_requested", False):
+                ended_by = "exit"
                 break
             keeper.keep_time()
     finally:
@@ -201,6 +211,7 @@ class _Attempts:
         # presence for the life of the process, under the identity its cores publish as
         self.presence = self.bus(identity)
         self.presence.declare_alive(name)
+        self.beat = Beat(self.ctl_bus, name)
         self.pending: list[TrialControl] = []
         # an attempt that ended stays ended: late repeats of its commands are ignored
         self.finished: collections.OrderedDict[str, None] = collections.OrderedDict()
@@ -250,6 +261,7 @@ class _Attempts:
     def step(self, state: str) -> bool:
         """Handle what arrived while not running an attempt; True once the prepared attempt's
         start is here (self.start)."""
+        self.beat()
         # a prepare builds the attempt's core; so does a start of an attempt this process has
         # not seen prepared (it was restarted while the attempt ran: it rejoins the epoch)
         while (prep := self.take(None, ("prepare", "start"))) is not None:
@@ -263,7 +275,9 @@ class _Attempts:
                 self.finish(trial)
                 continue
             self._drop_prepared()
+            self.beat.busy()  # building a core can block for seconds (the NMPC's solver)
             core = self.factory(prep.config, self.argv)
+            self.beat.busy(0.0)
             self.prepared = (trial, core, self.bus(core.name))
             self.prepared_at = time.monotonic()
             self.next_status = 0.0
@@ -339,13 +353,18 @@ def serve(
         while not stop.set:
             # between attempts, or prepared and waiting for the start
             if between is not None:
+                att.beat.busy()
                 idle = factory(between, argv)
+                att.beat.busy(0.0)
 
                 def until_start() -> str | None:
                     return "start" if att.step("idle") else None
 
-                run_realtime(idle, att.bus(idle.name, ""), time.monotonic_ns(), stop,
-                             end=until_start, process=process, status_bus=att.ctl_bus)  # fmt: skip
+                r = run_realtime(idle, att.bus(idle.name, ""), time.monotonic_ns(), stop,
+                                 end=until_start, process=process, status_bus=att.ctl_bus,
+                                 beat=att.beat)  # fmt: skip
+                if r.ended_by == "exit":
+                    break
             else:
                 while not stop.set and not att.step("idle"):
                     att.inbox.arrived.wait(0.02)
@@ -356,7 +375,9 @@ def serve(
             try:
                 run_realtime(core, att.bus(core.name, trial), start.t0_mono_ns, stop,
                              end=att.end_of(trial), process=process,
-                             status_bus=att.ctl_bus)  # fmt: skip
+                             status_bus=att.ctl_bus, beat=att.beat)  # fmt: skip
+                if getattr(core, "exit_requested", False):
+                    break  # the torque path lost its supervisor: stopped, now the process ends
             finally:
                 att.finish(trial)
     finally:

@@ -14,6 +14,7 @@ import math
 
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
+from masc.runtime.heartbeat import SupervisorWatch
 from schemas import (
     TOPICS,
     ArbiterOutput,
@@ -78,7 +79,14 @@ class SteeringPid:
 class ArbiterCore(Core):
     name = "arbiter"
     period_s = TOPICS["wheel/command"].period_s  # the rate of its output (topic table)
-    inputs = ("wheel/state", "autonomy/plan", "workload/estimate", "system/estop", "trial/control")
+    inputs = (
+        "wheel/state",
+        "autonomy/plan",
+        "workload/estimate",
+        "system/estop",
+        "trial/control",
+        "system/heartbeat",
+    )
     outputs = ("wheel/command", "arbiter/output")
 
     def __init__(
@@ -100,6 +108,8 @@ class ArbiterCore(Core):
         self.button_prev = False
         self.engage_prev = False
         self.t_first: float | None = None
+        self.supervisor = SupervisorWatch()
+        self.exit_requested = False
 
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         dt = self.period_s if self.t_prev is None else max(0.0, t_s - self.t_prev)
@@ -201,6 +211,10 @@ class ArbiterCore(Core):
         estop = isinstance(stop, EmergencyStop) and stop.active
         if estop:
             self._lose("estop")
+        if self.supervisor.update(t_s, inp.drain("system/heartbeat")):
+            self._lose("supervisor-lost")
+            self.exit_requested = True  # nothing may actuate unsupervised: this process ends
+            return False
         age = inp.trackers["wheel/state"].age(t_s)
         present = ws is not None and age is not None and age <= p.wheel_lost_after_s
         if self.was_engaged and not present:

@@ -25,6 +25,7 @@ import time
 from pathlib import Path
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
+from masc.runtime.heartbeat import Beat
 from masc.runtime.shell import StopFlag
 from schemas import (
     TOPICS,
@@ -128,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
             elif msg.command == "start" and trial == bus.trial_id and msg.t0_mono_ns:
                 t0["ns"] = msg.t0_mono_ns
 
+        beat = Beat(bus, SERVICE)
+
         def pump() -> None:
             lock, hub = engine.lock, engine.hub
             next_tick = time.monotonic()
@@ -137,6 +140,8 @@ def main(argv: list[str] | None = None) -> int:
                 steering = state["steering"]
                 until = min(next_status, next_tick) if steering else next_status
                 inbox.arrived.wait(max(0.0, min(until - now, 0.02)))
+                with pub_lock:
+                    beat()
                 for r in control.poll():
                     if isinstance(r.msg, TrialControl):
                         on_control(r.msg)

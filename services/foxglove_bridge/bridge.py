@@ -30,6 +30,7 @@ from foxglove.channels import FrameTransformChannel, SceneUpdateChannel
 from foxglove.websocket import ChannelView, Client, ServerListener
 
 from masc.runtime.bus import Bus, BusArgs, Inbox, add_bus_args, open_session
+from masc.runtime.heartbeat import Beat
 from masc.runtime.shell import StopFlag
 from schemas import TOPICS, TrialConfig, TrialControl, VehicleEvent, VehicleState, encode
 from schemas.codec import json_schema_bytes
@@ -113,12 +114,14 @@ def main(argv: list[str] | None = None) -> int:
         bus = Bus(session, SERVICE, cfg.trial_id if a.trial_config else "", bus_args.namespace)
         bus.declare_alive()
         control = bus.inbox(("trial/control",), any_trial=True)
+        beat = Beat(bus, SERVICE)
         inbox: Inbox | None = None
         wanted: set[str] = set()
         next_scene = 0.0
         next_pose = 0.0
         try:
             while not stop.set:
+                beat()
                 for r in control.poll():
                     msg = r.msg
                     if (

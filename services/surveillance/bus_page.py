@@ -17,6 +17,7 @@ import time
 from pathlib import Path
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
+from masc.runtime.heartbeat import Beat
 from schemas import SurveillanceResponse, SurveillanceSet, TrialConfig, TrialControl
 
 from .page import create_app, make_server
@@ -58,8 +59,12 @@ def main(argv: list[str] | None = None) -> int:
         inbox = bus.inbox(("surveillance/set", "trial/control"), any_trial=True)
         stop = threading.Event()
 
+        beat = Beat(bus, SERVICE)
+
         def pump() -> None:
             while not stop.is_set():
+                with lock:
+                    beat()
                 for r in inbox.poll():
                     msg = r.msg
                     if isinstance(msg, SurveillanceSet):

@@ -17,6 +17,7 @@ from typing import Any
 
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
+from masc.runtime.heartbeat import SupervisorWatch
 from schemas import (
     TOPICS,
     EmergencyStop,
@@ -48,7 +49,7 @@ def _bounded(x: float, lim: float) -> tuple[float, bool]:
 class WheelGatewayCore(Core):
     name = "wheel_gateway"
     period_s = TOPICS["wheel/state"].period_s  # the rate of its output (topic table)
-    inputs = ("wheel/command", "driver/torque", "system/estop")
+    inputs = ("wheel/command", "driver/torque", "system/estop", "system/heartbeat")
     outputs = ("wheel/state",)
 
     def __init__(
@@ -69,6 +70,9 @@ class WheelGatewayCore(Core):
         self.status: EnvelopeStatus | None = None
         self.closed = False
         self.estop = False
+        self.supervisor = SupervisorWatch()
+        self.lost_at: float | None = None
+        self.exit_requested = False
 
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         if self.closed:
@@ -88,6 +92,16 @@ class WheelGatewayCore(Core):
         tau_h = reading.tau_h_nm if (reading.ok and reading.tau_h_ok) else None
         stop = inp.latest("system/estop")
         self.estop = isinstance(stop, EmergencyStop) and stop.active
+        lost = self.supervisor.update(t_s, inp.drain("system/heartbeat"))
+        if lost:
+            # the supervisor is hung or gone: torque to zero now, then this process ends (a
+            # torque path nobody supervises must not run on)
+            self.envelope.stop()
+            engage = False
+            if self.lost_at is None:
+                self.lost_at = t_s
+            elif t_s - self.lost_at >= 0.2:
+                self.exit_requested = True
         if self.estop:
             # the emergency stop: exactly zero now, and a fresh rising edge after its release
             self.envelope.stop()

@@ -153,6 +153,8 @@ def _fields(key: str, i: int, t: float) -> dict:
     if key == "recorder/attempt":
         return dict(state="finished", log_dir="logs/sub-01/sub-01-t01-a0", messages=i,
                     refused={"invalid": 1}, metrics={"completed": True, "faults": ""})  # fmt: skip
+    if key == "system/heartbeat":
+        return dict(process="vehicle", pid=123)
     if key == "system/estop":
         return dict(active=True, reason="test")
     if key == "participant/report":

@@ -59,10 +59,9 @@ def test_link_cut_and_restore_across_hosts(hosts, tmp_path):
     router.stdout.readline()
     cfg = TrialConfig(trial_id="mh", workload="known:60", t0_mono_ns=time.monotonic_ns())
     (tmp_path / "c.json").write_text(cfg.model_dump_json())
-    svc = _in(hosts["eye"], "-m", "masc.runtime.service", "services.workload",
-              "--trial-config", str(tmp_path / "c.json"), "--connect", ep)  # fmt: skip
+    svc = _in(hosts["eye"], "-m", "masc.runtime.service", "services.workload", "--connect", ep)
     probe_s = 26.0
-    probe = _in(hosts["sim"], "tests/system/netprobe.py", ep, str(probe_s), stdout=subprocess.PIPE,
+    probe = _in(hosts["sim"], "tests/system/netprobe.py", ep, str(probe_s), str(tmp_path / "c.json"), stdout=subprocess.PIPE,
                 text=True, cwd=os.getcwd())  # fmt: skip
     t0 = time.monotonic()
     try:

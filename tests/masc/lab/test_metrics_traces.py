@@ -175,18 +175,24 @@ def test_faults_flag_only_after_engagement():
     from masc.lab.metrics import compute_metrics_from_messages
     from schemas import ArbiterOutput, unstamped
 
-    def arb(t, plan_ok, flags):
+    def arb(t, plan_ok, flags, workload_ok=True):
         m = ArbiterOutput(header=unstamped(), consolidation="none", beta=1.0, tau_a_nm=0.0,
                           tau_h_nm=0.0, tau_hat=0.0, tau_ff_nm=0.0, delta_a_rad=0.0,
-                          delta_c_rad=0.0, workload_ok=True, plan_ok=plan_ok, wheel_ok=True,
-                          flags=flags)  # fmt: skip
+                          delta_c_rad=0.0, workload_ok=workload_ok, plan_ok=plan_ok,
+                          wheel_ok=True, flags=flags)  # fmt: skip
         m.header = m.header.model_copy(update={"t_sim_s": t, "seq": int(t * 100) + 1})
         return ("arbiter/output", m, int(t * 1e9))
 
     start = [arb(0.0, False, ["plan-stale"]), arb(0.01, True, [])]
     assert compute_metrics_from_messages(start, [], 100.0)["faults"] == ""
-    later = [*start, arb(0.02, False, ["plan-stale", "workload-unknown"])]
-    assert compute_metrics_from_messages(later, [], 100.0)["faults"] == "plan-stale"
+    later = [*start, arb(0.02, False, ["plan-stale", "workload-unknown"], workload_ok=False)]
+    # the estimate was ok and then lost: beta fell back to 1, the trial is flagged
+    assert compute_metrics_from_messages(later, [], 100.0)["faults"] == (
+        "plan-stale;workload-unknown"
+    )
+    # an estimator still calibrating at the start of a trial is no fault
+    calibrating = [arb(0.0, True, ["workload-unknown"], False), arb(0.01, True, [], True)]
+    assert compute_metrics_from_messages(calibrating, [], 100.0)["faults"] == ""
 
 
 def test_faults_read_from_a_log_file(tmp_path):
@@ -203,3 +209,30 @@ def test_faults_read_from_a_log_file(tmp_path):
             m.header = m.header.model_copy(update={"t_sim_s": k * 0.01, "seq": k + 1})
             w.write("arbiter/output", m, k * 10_000_000)
     assert compute_metrics(tmp_path / "t.mcap")["faults"] == "plan-expired"
+
+
+def test_system_topics_flag_restarts_hangs_gaps_and_rejections():
+    from masc.lab.metrics import compute_metrics_from_messages
+    from schemas import ProcessInfo, ProcessStates, ServiceStatus, unstamped
+
+    def procs(t, restarts, hangs=0):
+        m = ProcessStates(header=unstamped(), profile="p", processes=[ProcessInfo(
+            name="autonomy", pid=1, state="running", restarts=restarts, exit_code=None,
+            hangs=hangs)])  # fmt: skip
+        return ("system/processes", m, int(t * 1e9))
+
+    def status(t, gaps, rejected):
+        m = ServiceStatus(header=unstamped(), service="arbiter", process="arbiter",
+                          period_s=0.01, loops=1, lag_p50_ms=0, lag_p99_ms=0, lag_max_ms=0,
+                          overruns=0, rejected={"wheel/state": rejected},
+                          seq_gaps={"wheel/state": gaps}, inputs={})  # fmt: skip
+        return ("system/status", m, int(t * 1e9))
+
+    def faults(msgs):
+        return compute_metrics_from_messages(msgs, [], 100.0)["faults"]
+
+    steady = [procs(0, 1), procs(1, 1), status(1, 2, 3), status(2, 2, 3)]
+    assert faults(steady) == ""  # counts from before the trial are not its faults
+    assert faults([*steady, procs(3, 2, 1)]) == "process-hung:autonomy;process-restart:autonomy"
+    assert faults([*steady, status(3, 5, 3)]) == "seq-gaps"
+    assert faults([*steady, status(3, 2, 4)]) == "rejected-messages"

@@ -65,7 +65,7 @@ def hands(tau=0.0, **kw):
 def test_core_contract():
     c = WheelGatewayCore(TrialConfig())
     assert c.name == "wheel_gateway" and c.period_s == 0.01
-    assert c.inputs == ("wheel/command", "driver/torque", "system/estop")
+    assert c.inputs == ("wheel/command", "driver/torque", "system/estop", "system/heartbeat")
     assert c.outputs == ("wheel/state",)
     assert c.deadlines["wheel/command"] == TOPICS["wheel/command"].deadline_s
     assert all(TOPICS[k].may_publish(c.name) for k in c.outputs)
