@@ -28,6 +28,11 @@ models:                              # spec Table 2.2: HMM (gaze), SVM (pupil, f
   seed: 0
 
 fusion:
+  # Which evidence makes the estimate: "bi", the Bayesian-inference fusion of the four models
+  # below (Experiments 4 and 5, pilot 2), or one model alone: hmm_gaze (Experiment 2's HMM on the
+  # gaze trajectory), svm_pupil, svm_fixation, gmm_fixation_trajectory. A trial's
+  # `workload_fusion` (schemas/trial.py, set by a study) takes precedence over this default.
+  models: bi
   # Bayesian-inference fusion: fused log-odds = prior log-odds + sum_m weight_m * logit(p_m)
   # (naive Bayes with calibrated per-model likelihood ratios). "learned": weights fitted by
   # logistic regression on out-of-fold logits (corrects for correlated evidence); "equal": 1.

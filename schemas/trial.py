@@ -18,6 +18,12 @@ RunMode = Literal["inprocess", "lockstep", "realtime"]
 DriverKind = Literal["hands-off", "preview", "model", "human"]
 AutonomyKind = Literal["nmpc", "geometric"]
 Urgency = Literal["none", "low", "high"]
+#: the NMPC's cost function (spec section 3): Eq. 3.3 (Experiment 1, pilot 1), Eq. 3.5
+#: (Experiment 2), Eq. 4.1 / 4.4 (Experiments 3-5, pilot 2)
+NmpcCost = Literal["exp1", "exp2", "exp3-5"]
+#: the workload estimator's evidence (spec section 1): the Bayesian-inference fusion of the four
+#: models, or one model alone (Experiment 2 ran the HMM on the gaze trajectory)
+WorkloadFusion = Literal["bi", "hmm_gaze", "svm_pupil", "svm_fixation", "gmm_fixation_trajectory"]
 
 _ID = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
@@ -49,11 +55,21 @@ class TrialConfig(Strict):
     speed: SpeedMode = Field(
         default="low", description="speed limit (spec section 4: Eq. 4.2, 4.3)"
     )
+    nmpc_cost: NmpcCost | None = Field(
+        default=None,
+        description="the NMPC's cost: exp1 Eq. 3.3, exp2 Eq. 3.5, exp3-5 Eq. 4.1 "
+        "(default: config/nmpc.yaml cost)",
+    )
     bias_m: Annotated[
         float, Field(ge=-5.0, le=5.0, description="the autonomy's perception bias, m (left +)")
     ] = 0.0
     workload: Annotated[str, Field(max_length=32, description="known:W (0..100) or estimator")] = (
         "known:50"
+    )
+    workload_fusion: WorkloadFusion | None = Field(
+        default=None,
+        description="the estimator's evidence: bi (fusion of the four models) or one model "
+        "(default: config/workload.yaml fusion.models)",
     )
     obstacles: bool = Field(default=True, description="obstacles on the centre line")
     obstacle_count: Annotated[int, Field(ge=0, le=50, description="obstacles per track")] = 4

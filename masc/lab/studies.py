@@ -92,10 +92,28 @@ class Factor(_S):
         return self
 
 
+TrackLength = Annotated[float, Field(ge=200.0, le=20000.0)]
+
+
+def track_of_length(track: str, length_m: float | None) -> str:
+    """`track` made `length_m` long: reference track N becomes its generator seed at that length
+    (the same start, world.track.REFERENCE_SEEDS), gen:SEED[:L] becomes gen:SEED:length."""
+    from world.track import REFERENCE_SEEDS
+
+    if length_m is None:
+        return track
+    seed = track.split(":")[1] if track.startswith("gen:") else str(REFERENCE_SEEDS[int(track)])
+    return f"gen:{seed}:{round(length_m)}"
+
+
 class TrainingTrial(_S):
     label: str
     kind: Literal["drive", "surveillance-only", "combined"] = "drive"
+    #: the longest it runs: a surveillance-only trial's schedule runs over it; a trial that
+    #: drives ends at the end of its track (a cap above the drive)
     max_time_s: Annotated[float, Field(gt=0, le=3600)]
+    #: its track's length (the protocol's duration at the trial's speed), else the study's
+    track_length_m: TrackLength | None = None
     set: dict[str, Any] = {}
 
     @model_validator(mode="after")
@@ -163,7 +181,13 @@ class Study(_S):
     base: dict[str, Any] = {}
     latin_square: LatinSpec
     tracks: Annotated[list[str], Field(min_length=1)]
+    #: every track made this long (track_of_length), else the tracks' own lengths
+    track_length_m: TrackLength | None = None
     track_assignment: Literal["position", "condition"] = "position"
+    #: the side of a biased autonomy's bias by position in the order (position mod the list's
+    #: length; left keeps the sign of bias_m, right flips it): Experiment 1's "left or right".
+    #: With a Williams square every biased condition meets each side equally often.
+    bias_sides: list[Literal["left", "right"]] = []
     surveys: list[Survey] = []
     #: surveys asked once per half of the track (Experiment 2: the pace changes at half way),
     #: both halves after the trial, one page each
@@ -207,9 +231,9 @@ class Study(_S):
                     f"condition {self.condition_id(c)!r}: "
                     f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
                 ) from None
-        for tt in self.training:
+        for i, tt in enumerate(self.training):
             try:
-                TrialConfig.model_validate({**self.base, **tt.set, "max_time_s": tt.max_time_s})
+                self.training_config(tt, i)
             except ValidationError as exc:
                 e = exc.errors(include_url=False)[0]
                 raise ValueError(f"training {tt.label!r}: {e['loc']}: {e['msg']}") from None
@@ -265,12 +289,21 @@ class Study(_S):
             track = self.tracks[position % len(self.tracks)]
         else:
             track = self.tracks[self.condition_ids.index(condition) % len(self.tracks)]
-        return self._config_for(combo, track=track, **extra)
+        track = track_of_length(track, self.track_length_m)
+        return self._sided(self._config_for(combo, track=track, **extra), position)
+
+    def _sided(self, cfg: TrialConfig, position: int) -> TrialConfig:
+        """`cfg` with its bias on the side of `position` (bias_sides)."""
+        if not self.bias_sides or cfg.bias_m == 0.0:
+            return cfg
+        side = self.bias_sides[position % len(self.bias_sides)]
+        return cfg.model_copy(update={"bias_m": cfg.bias_m if side == "left" else -cfg.bias_m})
 
     def training_config(self, tt: TrainingTrial, index: int, **extra: Any) -> TrialConfig:
         track = self.tracks[index % len(self.tracks)]
+        track = track_of_length(track, tt.track_length_m or self.track_length_m)
         fields = {**self.base, **tt.set, "max_time_s": tt.max_time_s, "track": track, **extra}
-        return _validated(fields)
+        return self._sided(_validated(fields), index)
 
     # -- duration -------------------------------------------------------------------------------
 
@@ -288,15 +321,22 @@ class Study(_S):
         est = any(c.workload == "estimator" for c in cfgs)
         m = 10.0 + (5.0 if ss.eye_setup == "yes" or (ss.eye_setup == "auto" and est) else 0.0)
         m += float(ss.ssq.before) + float(ss.ssq.after)
-        m += sum(tt.max_time_s / 60.0 + 0.5 for tt in self.training)
+        speed = {"low": 12.5, "high": 22.5}
+
+        def drive_min(c: TrialConfig) -> float:
+            length = load_track(c.track, c.obstacles, c.obstacle_count).length_m
+            return min(c.max_time_s, length / speed.get(c.speed, 15.0) + 10.0) / 60.0
+
+        for i, tt in enumerate(self.training):
+            if tt.kind == "surveillance-only":
+                m += tt.max_time_s / 60.0 + 0.5
+            else:
+                m += drive_min(self.training_config(tt, i)) + 0.5
         per = {"nasa_tlx": 3.0 if self.tlx_pairwise else 1.5, "jian_trust": 1.5}
         surveys = sum(per.get(s, 0.5) for s in self.surveys)
         surveys += 2 * sum(per.get(s, 0.5) for s in self.surveys_per_half)
-        speed = {"low": 12.5, "high": 22.5}
         for c in cfgs:
-            length = load_track(c.track, c.obstacles, c.obstacle_count).length_m
-            drive = min(c.max_time_s, length / speed.get(c.speed, 15.0) + 10.0) / 60.0
-            m += drive + 0.5 + surveys
+            m += drive_min(c) + 0.5 + surveys
         if ss.break_every:
             m += 3.0 * ((len(cfgs) - 1) // ss.break_every)
         return 1.1 * m

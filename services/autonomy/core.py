@@ -97,7 +97,10 @@ class AutonomyCore(Core):
         from services.autonomy.receding import RecedingHorizon
 
         mode = "threaded" if cfg.mode == "realtime" else "emulated"
-        np_ = load_nmpc_params({"receding": {"latency_mode": mode}})
+        over: dict[str, object] = {"receding": {"latency_mode": mode}}
+        if cfg.nmpc_cost is not None:  # the experiment's cost (spec section 3), else the config's
+            over["cost"] = cfg.nmpc_cost
+        np_ = load_nmpc_params(over)
         planner = NmpcPlanner(self.track, cfg.bias_m, np_)
         self.receding = RecedingHorizon(planner, np_.receding, np_)
         self.period_s = self.p.nmpc_tick_s

@@ -16,8 +16,13 @@ def build(cfg: TrialConfig, argv: Sequence[str] = ()) -> Core:
     if cfg.workload == "estimator":
         from .core import WorkloadCore
         from .models import load_default_bundle
+        from .params import load_workload_params
 
-        return WorkloadCore(cfg, load_default_bundle())
+        params = load_workload_params()
+        # the trial's choice of evidence (a study's), else the config's (fusion.models)
+        models = cfg.workload_fusion or params.fusion.models
+        bundle = load_default_bundle()
+        return WorkloadCore(cfg, bundle if models == "bi" else bundle.single(models), params=params)
     from .known import KnownWorkloadCore
 
     return KnownWorkloadCore(cfg)

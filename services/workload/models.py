@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import pickle
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -302,6 +302,18 @@ class ModelBundle:
         for name, p in probs.items():
             lo += self.fusion_weights.get(name, 0.0) * logit(p)
         return lo
+
+    def single(self, name: str) -> ModelBundle:
+        """The same trained models with the evidence of `name` alone: its calibrated P(high) is
+        the window's (weight 1, no fusion bias), e.g. Experiment 2's HMM on the gaze trajectory."""
+        if name not in self.calibrators:
+            raise ValueError(f"model {name!r} not in the bundle (has {list(self.names)})")
+        return replace(
+            self,
+            calibrators={name: self.calibrators[name]},
+            fusion_weights={name: 1.0},
+            fusion_bias=0.0,
+        )
 
     # ---- persistence -----------------------------------------------------------------------
     def save(self, path: str | Path) -> Path:

@@ -42,6 +42,8 @@ class ModelParams(Params):
 
 
 class FusionParams(Params):
+    #: "bi": the Bayesian-inference fusion of every model; or one model's evidence alone
+    models: Literal["bi", "hmm_gaze", "svm_pupil", "svm_fixation", "gmm_fixation_trajectory"] = "bi"
     weights: Literal["learned", "equal"]
     prior_high: Annotated[float, Field(gt=0.0, lt=1.0)]
     switch_rate_per_s: NonNeg

@@ -67,7 +67,7 @@ def test_exp1_levels_map_to_trial_fields() -> None:
     cfg = st.trial_config("adaptive-biased-2.5hz", 3)
     assert (cfg.consolidation, cfg.bias_m, cfg.refresh_hz, cfg.workload) == (
         "adaptive",
-        0.8,
+        -0.8,  # position 3: to the right (bias_sides left, right)
         2.5,
         "known:100",
     )

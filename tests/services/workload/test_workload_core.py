@@ -140,3 +140,30 @@ def test_tracker_disconnect_and_reconnect_in_process(setup):
     assert t_no - unplugged <= 1.0
     assert states[-1][1] == "ok"
     assert all(s != "ok" for t, s in states if t_no <= t < replugged)
+
+
+def test_one_model_alone_is_the_estimate_experiment_2_ran(setup):
+    """fusion `hmm_gaze`: the HMM's calibrated P(high) alone makes the window's evidence, and the
+    estimate is `ok` with that one model."""
+    params, layout, bundle, sess = setup
+    hmm = bundle.single("hmm_gaze")
+    assert hmm.names == ("hmm_gaze",)
+    core = WorkloadCore(TrialConfig(workload="estimator"), hmm, sess.baseline, params, layout)
+    inp = Inputs(core.inputs, core.deadlines)
+    t0 = sess.samples[0].t_device_s
+    out = _drive(core, inp, sess.samples, t0 + 0.1, t0 + 10.0)
+    last = out[-1][1]
+    assert last.state == "ok" and set(last.model_probs) == {"hmm_gaze"}
+    p = last.model_probs["hmm_gaze"]
+    lo = hmm.fused_logit({"hmm_gaze": p}, 0.5)
+    assert lo == pytest.approx(
+        bundle.fused_logit({}, 0.5) - bundle.fusion_bias + _logit(p), abs=1e-9
+    )
+    with pytest.raises(ValueError):
+        bundle.single("no_such_model")
+
+
+def _logit(p: float) -> float:
+    import math
+
+    return math.log(p / (1.0 - p))
