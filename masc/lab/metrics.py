@@ -67,6 +67,26 @@ METRIC_KEYS = (
     "faults",
 )
 
+#: Measures also computed per urgency level of a trial with a pace schedule (Experiment 2: the
+#: two halves of the track), as ``<key>_urgency_high`` and ``<key>_urgency_low``.
+PART_METRIC_KEYS = (
+    "lane_keeping_error_m",
+    "lane_keeping_torque_nm",
+    "emergency_deviation_m",
+    "obstacle_avoidance_torque_nm",
+    "mission_duration_s",
+    "obstacles_hit",
+    "detection_accuracy_pct",
+)
+#: The pace levels with per-level measures.
+PART_LEVELS = ("high", "low")
+
+
+def part_metric_keys() -> list[str]:
+    """Columns of the per-urgency measures (trials with a pace schedule)."""
+    return [f"{k}_urgency_{u}" for u in PART_LEVELS for k in PART_METRIC_KEYS]
+
+
 #: Keys of metrics.json that are text, not measures.
 TEXT_KEYS = ("faults",)
 
@@ -194,10 +214,64 @@ def compute_metrics_from_messages(
     obstacles_s: Iterable[float],
     track_length_m: float | None,
     stage: StageDefinition = StageDefinition(),
+    pace_schedule: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Metrics of spec section 6 from ``(key, message, log_time_ns)`` tuples (any order)."""
-    metrics, _trace = metrics_and_trace(messages, obstacles_s, track_length_m, stage)
+    metrics, _trace = metrics_and_trace(messages, obstacles_s, track_length_m, stage, pace_schedule)
     return metrics
+
+
+def _part_levels(s_m: np.ndarray, schedule: Sequence[str], length_m: float) -> np.ndarray:
+    """The pace level of each station: the schedule's parts are equal shares of the track (the
+    surveillance task's rule, services/surveillance)."""
+    n = len(schedule)
+    k = np.clip((s_m / length_m * n).astype(int), 0, n - 1)
+    return np.asarray(schedule, dtype=object)[k]
+
+
+def part_metrics(
+    trace: StageTrace,
+    schedule: Sequence[str],
+    length_m: float,
+    obstacles_s: Sequence[float],
+    hit_obstacles: Iterable[int],
+    outcomes: Iterable[schemas.SurveillanceOutcome],
+) -> dict[str, Any]:
+    """The measures of PART_METRIC_KEYS over the parts of the track at each urgency level of the
+    pace schedule: stage means over the level's samples, the time spent in its parts, the
+    obstacles hit in them and the detection accuracy of its image sets."""
+    out: dict[str, Any] = {}
+    if not schedule or not length_m or trace.s_m.size == 0:
+        return out
+    level = _part_levels(trace.s_m, schedule, length_m)
+    obst = np.asarray(obstacles_s, dtype=float)
+    obst_level = _part_levels(obst, schedule, length_m) if obst.size else np.array([])
+    hits = set(hit_obstacles)
+    scored = list(outcomes)
+    dt = _sample_dt(trace.t_s)
+    for u in PART_LEVELS:
+        if u not in schedule:
+            continue
+        m = level == u
+        lk, av = trace.lane_keeping & m, trace.avoidance & m
+        sets = [o for o in scored if o.urgency == u]
+        right = sum(1 for o in sets if o.correct and not o.timed_out)
+        out.update(
+            {
+                f"lane_keeping_error_m_urgency_{u}": _mean_abs(trace.lateral_error_m[lk]),
+                f"lane_keeping_torque_nm_urgency_{u}": _mean_abs(trace.tau_h_nm[lk]),
+                f"emergency_deviation_m_urgency_{u}": _mean_abs(trace.lateral_error_m[av]),
+                f"obstacle_avoidance_torque_nm_urgency_{u}": _mean_abs(trace.tau_h_nm[av]),
+                f"mission_duration_s_urgency_{u}": float(np.sum(dt[trace.in_trial & m])),
+                f"obstacles_hit_urgency_{u}": sum(
+                    1 for i in hits if i < obst_level.size and obst_level[i] == u
+                ),
+                f"detection_accuracy_pct_urgency_{u}": (
+                    100.0 * right / len(sets) if sets else None
+                ),
+            }
+        )
+    return out
 
 
 def metrics_and_trace(
@@ -205,8 +279,11 @@ def metrics_and_trace(
     obstacles_s: Iterable[float],
     track_length_m: float | None,
     stage: StageDefinition = StageDefinition(),
+    pace_schedule: Sequence[str] = (),
 ) -> tuple[dict[str, Any], StageTrace]:
-    """Metrics and the labelled 100 Hz trace they were computed from (plots shade its stages)."""
+    """Metrics and the labelled 100 Hz trace they were computed from (plots shade its stages);
+    with a pace schedule, also the measures per urgency level (part_metrics)."""
+    obstacles_s = [float(v) for v in obstacles_s]
     states: list[schemas.VehicleState] = []
     wheels: list[schemas.WheelState] = []
     events: list[schemas.VehicleEvent] = []
@@ -278,6 +355,13 @@ def metrics_and_trace(
         # trial is flagged for the experimenter
         "faults": ";".join(sorted(faults)),
     }
+    if any(u in PART_LEVELS for u in pace_schedule) and track_length_m:
+        metrics.update(
+            part_metrics(
+                trace, pace_schedule, track_length_m, sorted(obstacles_s),
+                (i for i in hit_idx if i is not None), outcomes.values(),
+            )
+        )  # fmt: skip
     return metrics, trace
 
 
@@ -328,8 +412,20 @@ def compute_trace(
         if track_length_m is None:
             track_length_m = md_length
     return metrics_and_trace(
-        mcaplog.read_log(path, topics=METRIC_TOPICS), obstacles_s, track_length_m, stage
+        mcaplog.read_log(path, topics=METRIC_TOPICS),
+        obstacles_s,
+        track_length_m,
+        stage,
+        log_pace_schedule(path),
     )
+
+
+def log_pace_schedule(path: str | os.PathLike[str]) -> list[str]:
+    """The trial's pace schedule from its log's ``config`` metadata ([] without one)."""
+    md = mcaplog.read_metadata(path)
+    if "config" not in md:
+        return []
+    return [str(u) for u in json.loads(md["config"]).get("pace_schedule", [])]
 
 
 def write_metrics(metrics: dict[str, Any], path: str | os.PathLike[str]) -> None:
@@ -342,6 +438,7 @@ __all__ = [
     "AVOIDANCE_WINDOW_AFTER_M",
     "AVOIDANCE_WINDOW_BEFORE_M",
     "METRIC_KEYS",
+    "PART_METRIC_KEYS",
     "StageDefinition",
     "StageTrace",
     "build_trace",
@@ -351,5 +448,7 @@ __all__ = [
     "log_geometry",
     "metrics_and_trace",
     "pair_nearest",
+    "part_metric_keys",
+    "part_metrics",
     "write_metrics",
 ]

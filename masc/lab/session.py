@@ -30,7 +30,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from masc.lab.metrics import METRIC_KEYS
+from masc.lab.metrics import METRIC_KEYS, part_metric_keys
 from masc.lab.studies import Study
 from schemas import TrialConfig
 from schemas.survey import SurveyAnswer, SurveyError, score, validate
@@ -619,6 +619,9 @@ class Session:
         for sid in s.surveys_per_half:
             key = "tlx_raw" if sid == "nasa_tlx" else sid
             extra += [f"{key}_h1", f"{key}_h2"]
+        # measures per urgency level of trials with a pace schedule (Experiment 2's halves)
+        if any(s.trial_config(c, 0).pace_schedule for c in s.condition_ids):
+            extra += part_metric_keys()
         return [*cols, *TAIL_KEYS, *extra]
 
     def trial_row(self, slot: Slot) -> dict[str, Any] | None:

@@ -85,6 +85,10 @@ class ParticipantCore(Core):
         )
         self.load_model = LoadModel(self.p.load)
         self.exp = Experience()
+        # the same per half of the track (Experiment 2's per-half surveys), by the station the
+        # display shows
+        self.exp_halves = (Experience(), Experience())
+        self._sets_counted = (0, 0)  # attention's seen / missed counts already given a half
         self._survey_rng = _stream(cfg, _SURVEY)
         eye_seed = int(
             np.random.SeedSequence([cfg.participant_seed, cfg.seed, _EYES]).generate_state(1)[0]
@@ -135,6 +139,13 @@ class ParticipantCore(Core):
             _, lat, _ = self.track.project(f.x_m, f.y_m, f.s_m)
             if abs(lat) < self.track.obstacle_radius_m + self.half_width_m:
                 self.exp.obstacles_hit += 1
+                self._half_exp().obstacles_hit += 1
+
+    def _half_exp(self) -> Experience:
+        """The experience of the half of the track the display shows it in."""
+        f = self.view.frame
+        second = f is not None and f.s_m >= 0.5 * self.track.length_m
+        return self.exp_halves[1 if second else 0]
 
     def _defer(self, f: Frame | None, t_s: float) -> bool:
         """Driving needs the eyes: a seen obstacle close ahead, a large lateral error, or too
@@ -243,6 +254,12 @@ class ParticipantCore(Core):
             dt, self._lateral_m, self.view.frame_interval_s, speed, tau, tp, not on_road
         )
         self.exp.add(dt, self.load_model.load, tp, tau, self.arm.spring_nm, self._lateral_m)
+        half = self._half_exp()
+        half.add(dt, self.load_model.load, tp, tau, self.arm.spring_nm, self._lateral_m)
+        seen, missed = self.attention.sets_seen, self.attention.sets_missed
+        half.sets_seen += seen - self._sets_counted[0]
+        half.sets_missed += missed - self._sets_counted[1]
+        self._sets_counted = (seen, missed)
 
         # Eye-tracker samples at 30 Hz.
         if t_s + 1e-9 >= self._next_eye_t:
@@ -271,7 +288,7 @@ class ParticipantCore(Core):
         if self._t_prev is not None:
             self.experience()
             # its own stream: the same values survey() gives, whoever asks first
-            values = answer_surveys(self.exp, self.p.surveys, self.ind, _stream(self.cfg, _SURVEY))
+            values = self._answers(_stream(self.cfg, _SURVEY))
             out.append(("participant/report", ParticipantReport(header=unstamped(), values=values)))
         return out
 
@@ -292,4 +309,13 @@ class ParticipantCore(Core):
         workload_scale (0..20) and trust_scale (1..7) for the trial just driven."""
         self.experience()
         self.remember()
-        return answer_surveys(self.exp, self.p.surveys, self.ind, self._survey_rng)
+        return self._answers(self._survey_rng)
+
+    def _answers(self, rng: np.random.Generator) -> dict[str, float]:
+        """The trial's answers, then each half's (keys ``h1.`` / ``h2.``: what it experienced in
+        that half of the track, for surveys asked per half), from one stream in that order."""
+        values = answer_surveys(self.exp, self.p.surveys, self.ind, rng)
+        for h, exp in enumerate(self.exp_halves, start=1):
+            for k, v in answer_surveys(exp, self.p.surveys, self.ind, rng).items():
+                values[f"h{h}.{k}"] = v
+        return values

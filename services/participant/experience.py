@@ -155,16 +155,21 @@ def answer_pages(
 ) -> list[SurveyAnswer]:
     """The survey pages asked (survey id, half, pairwise comparisons asked), answered as
     `SurveyAnswer`s: trial surveys from `trial` (the values of `answer_surveys`; per-half pages
-    from the same trial values), session surveys from the participant itself. NASA-TLX pairwise
-    comparisons choose the subscale rated higher (the one that contributed more to the workload;
-    ties: the first of the pair)."""
+    from its ``h1.`` / ``h2.`` values where it has them), session surveys from the participant
+    itself. NASA-TLX pairwise comparisons choose the subscale rated higher (the one that
+    contributed more to the workload; ties: the first of the pair)."""
     out: list[SurveyAnswer] = []
+    whole = trial
     for survey, half, asks_pairwise in pages:
+        trial = whole
         d = SURVEYS[survey]
         answers: dict[str, int | float | bool] = {}
         pairwise: list[str] = []
         if trial is None and survey in ("nasa_tlx", "workload_scale", "trust_scale", "jian_trust"):
             raise ValueError(f"{survey} is about a trial: no trial was driven")
+        if trial is not None and half is not None and f"h{half}.tlx_raw" in trial:
+            # a page about one half of the track: answered from what it experienced in that half
+            trial = {k[3:]: v for k, v in trial.items() if k.startswith(f"h{half}.")}
         if survey == "nasa_tlx":
             assert trial is not None
             answers = {s: trial[f"tlx_{s}"] for s in TLX_SUBSCALES}
