@@ -11,6 +11,17 @@ beta_max: 2.5              # Eq. 3.4 has no upper clamp (beta reaches ~1.9); sch
 # Which torque magnitude enters s2: the spec does not discuss the sign of tau_h; magnitude is the
 # natural reading (beta depends on |tau_hat|).
 use_torque_magnitude: true
+# How the human torque enters Eq. 3.2 / 3.4 (the one deviation from the printed formula, see
+# docs/autonomy.md "beta's torque input"): "lowpass" feeds the sigmoid a first-order low-pass
+# of |tau_h| (of tau_h when use_torque_magnitude is false); "raw" the measured torque as printed.
+# Fed the raw torque, the steep s2 sigmoid (slope 60 / 2.9 per unit tau_hat at w = 50) closes a
+# loop wheel -> arm -> torque sensor -> beta -> tau_ff with a gain above one: beta swings 0.1..1
+# several times a second and tau_ff buzzes. The reference smoothed w and e (1 s moving average)
+# for the same kind of reason; 0.2 s keeps beta's response to a 1 Nm step within 0.3 s (0.24 s)
+# (masc bench beta).
+tau_h_filter:
+  mode: lowpass             # lowpass | raw
+  time_constant_s: 0.2
 # Inputs (plan, wheel) must be healthy this long before engagement is requested, so the wheel
 # gateway sees released commands first and then a single fresh rising edge (its envelope engages
 # only on one).

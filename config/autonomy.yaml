@@ -12,8 +12,9 @@ nmpc_latency_compensation_s: -1.0   # predict the state this far ahead before ea
                               # time); see AutonomyCore._latency_ahead
 nmpc_tick_s: 0.02             # NMPC: how often the executor checks for a finished solve
 nmpc_predict_step_s: 0.01     # NMPC: step of the latency-compensation prediction (the plant's 10 ms)
-gamma_max_deg_s: 30.0         # normalising bound of the road-wheel steering rate for gamma_hat
-                              # (Eq. 4.3); project choice, see docs/autonomy.md
+gamma_max_deg_s: 5.0          # normalising bound of the road-wheel steering rate for gamma_hat
+                              # (Eq. 4.3): the published steering-rate bound of the model
+                              # (spec section 3, +-5 deg/s); see docs/autonomy.md
 geometric:
   wheelbase_m: 3.302          # la + lb (spec section 3, VehicleModels.jl)
   lookahead_time_s: 0.8       # pure-pursuit look-ahead distance = max(min, time * speed)

@@ -20,6 +20,12 @@ class ArbiterOutput(Message):
     tau_a_nm: Torque = Field(description="autonomy torque from the PID")
     tau_h_nm: Torque
     tau_hat: float = Field(description="tau_h / tau_h_max")
+    tau_h_beta_nm: Torque | None = Field(
+        default=None,
+        description="the torque that entered beta (Eq. 3.2/3.4): |tau_h| low-passed "
+        "(config/arbiter.yaml tau_h_filter), or tau_h as measured; "
+        "beta = f(w, this / tau_h_max, e)",
+    )
     tau_ff_nm: Torque = Field(description="beta * tau_a, sent to the wheel")
     delta_a_rad: float = Field(description="autonomy's road-wheel angle at the current time")
     delta_c_rad: float = Field(description="road-wheel angle from the wheel angle")

@@ -4,6 +4,7 @@ masc bench plant     plant speed vs real time (1 kHz internal step, one core)
 masc bench trial     one in-process trial, speed vs real time
 masc bench bus       client -> router -> client round trip at 100 Hz, p50/p99/max
 masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process shell on the bus
+masc bench beta      beta's torque input raw vs low-passed: step response, chatter above 2 Hz
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
 masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
@@ -224,6 +225,10 @@ def run_bench(name: str, a) -> dict:
         return bench_bus()
     if name == "arbiter":
         return bench_arbiter()
+    if name == "beta":
+        from masc.lab.beta_bench import bench_beta
+
+        return bench_beta()
     if name == "nmpc":
         from services.autonomy.nmpc_bench import bench_nmpc
 

@@ -73,6 +73,25 @@ class SteeringPid:
         return min(max(tau, -self.limit), self.limit)
 
 
+class TorqueLowPass:
+    """First-order low-pass of the torque that enters beta (config/arbiter.yaml tau_h_filter):
+    x += (1 - exp(-dt / T)) (u - x); `raw` passes u through (the printed formula)."""
+
+    def __init__(self, mode: str, time_constant_s: float) -> None:
+        self.mode = mode
+        self.tc = time_constant_s
+        self.x: float | None = None
+
+    def update(self, u: float, dt: float) -> float:
+        if self.mode == "raw":
+            return u
+        if self.x is None:
+            self.x = u
+        else:
+            self.x += (1.0 - math.exp(-dt / self.tc)) * (u - self.x)
+        return self.x
+
+
 class ArbiterCore(Core):
     name = "arbiter"
     period_s = TOPICS["wheel/command"].period_s  # the rate of its output (topic table)
@@ -90,6 +109,8 @@ class ArbiterCore(Core):
         self.p = params or load_params("arbiter", ArbiterParams)
         self.steer = steering or load_params("steering", SteeringParams)
         self.pid = SteeringPid(self.p)
+        f = self.p.tau_h_filter
+        self.tau_filter = TorqueLowPass(f.mode, f.time_constant_s)
         self.t_prev: float | None = None
         self.healthy_since: float | None = None
         self.was_engaged = False
@@ -135,7 +156,11 @@ class ArbiterCore(Core):
         elif self.mode in ("adaptive", "modified"):
             flags.append("workload-unknown")
         tau_hat = tau_h / self.p.tau_h_max_nm
-        t_in = abs(tau_hat) if self.p.use_torque_magnitude else tau_hat
+        # Eq. 3.2 / 3.4 with the torque magnitude low-passed (the one deviation from the printed
+        # formula: fed the raw torque the steep sigmoid closes a loop of gain above one through
+        # the wheel and the arm, and beta chatters; docs/autonomy.md)
+        tau_beta = self.tau_filter.update(abs(tau_h) if self.p.use_torque_magnitude else tau_h, dt)
+        t_in = tau_beta / self.p.tau_h_max_nm
         beta, fell_back = beta_for(self.mode, w, t_in, e)
         if fell_back and "workload-unknown" not in flags:
             flags.append("workload-unknown")
@@ -189,6 +214,7 @@ class ArbiterCore(Core):
             tau_a_nm=float(tau_a),
             tau_h_nm=float(tau_h),
             tau_hat=float(tau_hat),
+            tau_h_beta_nm=float(tau_beta),
             tau_ff_nm=float(tau_ff),
             delta_a_rad=float(delta_a),
             delta_c_rad=float(delta_c),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import Literal
+
 from pydantic import Field
 
 from masc.runtime.config import Params
@@ -15,6 +17,11 @@ class PidParams(Params):
     derivative_filter_s: float = Field(gt=0)
 
 
+class TorqueFilterParams(Params):
+    mode: Literal["lowpass", "raw"]
+    time_constant_s: float = Field(gt=0)
+
+
 class ArbiterParams(Params):
     tau_h_max_nm: float = Field(gt=0)
     pid: PidParams
@@ -22,3 +29,4 @@ class ArbiterParams(Params):
     beta_max: float = Field(gt=0)
     use_torque_magnitude: bool
     engage_settle_s: float = Field(ge=0)
+    tau_h_filter: TorqueFilterParams
