@@ -245,6 +245,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "display": ("masc.lab.display_cli", "main", "replay a trial's driver view; drive in a browser"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
+    "calibrate": ("masc.lab.calibrate", "main", "the simulated participant vs the reference"),
 }
 
 
