@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from masc.runtime.config import load_params
-from masc.runtime.core import Inputs
+from masc.runtime.core import Core, Inputs
 from schemas import AutonomyPlan, TrialConfig, WheelState, WorkloadEstimate, unstamped
 from services.arbiter.core import ArbiterCore
 from services.arbiter.params import ArbiterParams
@@ -75,7 +75,7 @@ def closed_loop(mode: str, cfg: TrialConfig, out: Path) -> dict[str, Any]:
     from masc.lab.trial import run_inprocess
     from masc.runtime import mcaplog
 
-    cores = []
+    cores: list[Core] = []
     for e in core_entries(cfg):
         if e.name == "arbiter":
             cores.append(ArbiterCore(cfg, params=arbiter_params(mode)))

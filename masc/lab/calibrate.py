@@ -48,6 +48,7 @@ def run_one(args: tuple[str, str, int, int, float | None, str]) -> dict[str, Any
     from masc.lab.processes import build_core, core_entries
     from masc.lab.studies import load_study
     from masc.lab.trial import run_inprocess
+    from masc.runtime.core import Core
     from services.participant.core import ParticipantCore
     from services.participant.params import Individual, load_participant_params
 
@@ -63,7 +64,7 @@ def run_one(args: tuple[str, str, int, int, float | None, str]) -> dict[str, Any
         cfg = st.trial_config(
             condition, k, trial_id=f"cal{k:03d}a{restarts}", seed=1000 * k + restarts, **extra
         )
-        cores = []
+        cores: list[Core] = []
         participant = None
         for e in core_entries(cfg):
             if e.name == "participant":
