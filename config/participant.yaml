@@ -148,8 +148,8 @@ surveillance:
   # Time on the surveillance screen needed to judge a 2x2 image set: a few fixations of ~0.3 s
   # (Rayner 2009, Q J Exp Psychol 62:1457) per image, more at higher difficulty (smaller, less
   # contrasted threat among more clutter; Wolfe 1998 search slopes). Log-normal across sets.
-  inspect_base_s: 0.55
-  inspect_difficulty_s: 0.9
+  inspect_base_s: 0.35
+  inspect_difficulty_s: 0.5
   inspect_load_gain: 0.35              # slower search under load (assumed)
   inspect_log_sd: 0.3
   # Choosing and pressing the paddle after the decision: ~0.2-0.3 s (choice reaction motor
@@ -158,12 +158,12 @@ surveillance:
   press_hold_s: 0.15
   # Speed-accuracy trade-off (Wickelgren 1977, Acta Psychol 41:67): d'(t) = d'max (1 - exp(-(t -
   # t0)/tau)) for inspection time t > t0; d'max falls from easy to hard stimuli (assumed ends).
-  dprime_easy: 3.5
-  dprime_hard: 1.2
+  dprime_easy: 6.0
+  dprime_hard: 3.5
   sat_intercept_s: 0.15
-  sat_tau_s: 0.35
+  sat_tau_s: 0.25
   criterion: 0.0                       # unbiased observer (assumed)
-  lapse_rate: 0.02                     # occasional wrong paddle (assumed)
+  lapse_rate: 0.01                     # occasional wrong paddle (assumed)
   # The answer window is learnt from experience: prior before any set timed out, then the observed
   # window; forgotten towards the prior when no set times out (assumed).
   window_prior_s: 4.0
@@ -191,12 +191,12 @@ surveys:
   # time pressure (0..1), torque |tau_h| (Nm), lane error (m), surveillance misses (fraction of the
   # sets it saw), obstacles hit (count), disagreement (Nm of torque against the wheel's motion).
   tlx_noise_sd: 7.0                    # within-person rating noise (assumed)
-  mental: {base: 10.0, load: 80.0, time_pressure: 20.0}
-  physical: {base: 5.0, torque_nm: 25.0, disagreement_nm: 20.0}
-  temporal: {base: 10.0, time_pressure: 70.0, load: 15.0}
-  performance: {base: 10.0, lane_error_m: 35.0, miss_fraction: 50.0, obstacles_hit: 15.0}
-  effort: {base: 10.0, load: 60.0, torque_nm: 15.0}
-  frustration: {base: 5.0, disagreement_nm: 40.0, miss_fraction: 30.0, obstacles_hit: 15.0}
+  mental: {base: 5.0, load: 35.0, time_pressure: 10.0}
+  physical: {base: 3.0, torque_nm: 10.0, disagreement_nm: 8.0}
+  temporal: {base: 5.0, time_pressure: 30.0, load: 8.0}
+  performance: {base: 5.0, lane_error_m: 15.0, miss_fraction: 40.0, obstacles_hit: 15.0}
+  effort: {base: 5.0, load: 30.0, torque_nm: 8.0}
+  frustration: {base: 3.0, disagreement_nm: 15.0, miss_fraction: 25.0, obstacles_hit: 15.0}
   # Ranges and steps of every scale are the survey definitions a person answers too
   # (schemas/survey.py): TLX 0..100 in 5s, workload 0..20, trust 1..7.
   # Uni-dimensional workload scale: raw TLX / 100 * 20 with its own noise, on the scale's steps.

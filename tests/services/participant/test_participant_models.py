@@ -182,7 +182,7 @@ def test_tlx_rises_with_demand() -> None:
     high.sets_seen, high.sets_missed = 20, 8
     s_low = answer_surveys(low, P.surveys, ind, np.random.default_rng(0))
     s_high = answer_surveys(high, P.surveys, ind, np.random.default_rng(0))
-    assert s_high["tlx_raw"] > s_low["tlx_raw"] + 20
+    assert s_high["tlx_raw"] > s_low["tlx_raw"] + 10  # gains calibrated to the reference levels
     assert s_high["workload_scale"] > s_low["workload_scale"]
     assert s_high["trust_scale"] < s_low["trust_scale"]
     for s in (s_low, s_high):
