@@ -250,6 +250,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "estop": ("masc.lab.estop", "main", "emergency stop of the wheel's torque (--release)"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
+    "calibrate": ("masc.lab.calibrate", "main", "the simulated participant vs the reference"),
 }
 
 
