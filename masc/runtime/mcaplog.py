@@ -52,44 +52,55 @@ FLUSH_INTERVAL_NS = 100_000_000
 #: MCAP magic bytes that open and close a finished file.
 _MAGIC = b"\x89MCAP0\r\n"
 
-#: Metadata keys that would identify a person; refused by the writer (participants are
-#: pseudonymous ``sub-<label>``, the identity key is kept elsewhere).
-_IDENTIFYING_KEYS = frozenset(
+#: The keys a trial log's metadata may hold (an allow-list: a field that is not here, a name or a
+#: birth date under any key, is refused). Participants appear only as pseudonymous
+#: ``sub-<label>``; the identity key is kept elsewhere (the experimenter service's identity store).
+METADATA_KEYS = frozenset(
     {
-        "name",
-        "first_name",
-        "last_name",
-        "full_name",
-        "participant_name",
-        "email",
-        "e_mail",
-        "phone",
-        "address",
-        "dob",
-        "birthdate",
-        "birth_date",
-        "date_of_birth",
+        "log_format_version",
+        "trial_id",
+        "config",
+        "obstacles_s",
+        "track_length_m",
+        "participant",
+        "study",
+        "condition",
+        "phase",
+        "position",
+        "attempt",
+        "trial_index",
+        "software_version",
     }
 )
 _PSEUDONYM = re.compile(r"^sub-[A-Za-z0-9]{1,32}$")
 _EMAIL = re.compile(r"[^@\s]+@[^@\s]+\.[A-Za-z]{2,}")
+#: free-text keys (labels of the study, not of a person): short, no spaces
+_LABEL = re.compile(r"^[A-Za-z0-9_.:+-]{0,64}$")
+_FREE = frozenset({"config", "obstacles_s", "track_length_m"})
 
 
 class IdentifyingMetadataError(ValueError):
-    """Metadata that could identify a participant."""
+    """Metadata that could identify a participant (or that the log format does not know)."""
 
 
 def check_metadata(metadata: dict[str, str]) -> None:
-    """Refuse metadata that is not str -> str or could identify a participant."""
+    """Refuse metadata that is not str -> str, a key the log format does not define, a
+    participant that is not ``sub-<label>``, an e-mail address, or a label with spaces."""
     for k, v in metadata.items():
         if not isinstance(k, str) or not isinstance(v, str):
             raise TypeError(f"metadata must be str -> str, got {k!r}: {type(v).__name__}")
-        if k.lower() in _IDENTIFYING_KEYS:
-            raise IdentifyingMetadataError(f"metadata key {k!r} would identify a participant")
+        if k not in METADATA_KEYS:
+            raise IdentifyingMetadataError(
+                f"metadata key {k!r} is not one of the log's keys {sorted(METADATA_KEYS)}"
+            )
         if _EMAIL.search(v):
             raise IdentifyingMetadataError(f"metadata {k!r} holds an e-mail address")
         if k == "participant" and v and not _PSEUDONYM.match(v):
             raise IdentifyingMetadataError(f"participant must be 'sub-<label>', got {v!r}")
+        if k not in _FREE and k != "participant" and not _LABEL.match(v):
+            raise IdentifyingMetadataError(
+                f"metadata {k!r} must be a short label (letters, digits, _.:+-), got {v[:40]!r}"
+            )
 
 
 def trial_metadata(

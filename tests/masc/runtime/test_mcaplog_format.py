@@ -83,7 +83,13 @@ def test_writer_rejects_wrong_type_unknown_key_and_identifying_metadata(tmp_path
             log.write("vehicle/state", sample_message("wheel/state"), 0)
         with pytest.raises(KeyError):
             log.write("no/such", sample_message("wheel/state"), 0)
-    for bad in ({"participant": "Jane Doe"}, {"email": "x"}, {"note": "mail j@example.org"}):
+    for bad in (
+        {"participant": "Jane Doe"},
+        {"email": "x"},
+        {"study": "mail j@example.org"},
+        {"name": "sub-01"},
+        {"condition": "Jane Doe"},
+    ):
         with pytest.raises(mcaplog.IdentifyingMetadataError):
             mcaplog.TrialLogWriter(tmp_path / "b.mcap", bad)
 

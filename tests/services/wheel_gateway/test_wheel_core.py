@@ -268,3 +268,41 @@ def test_emergency_stop_zeroes_at_once_and_needs_a_fresh_edge():
     step(101, engage=False)
     assert step(102).engaged
     assert step(150).resume_button  # the simulated participant's resume press reaches the state
+
+
+def test_supervisor_lost_zeroes_the_torque_and_ends_the_process():
+    """The supervisor's heartbeat stops (hung or killed without its children noticing): after
+    SUPERVISOR_LOST_AFTER_S the motor is released and the torque is 0; 0.2 s later the core asks
+    its process to end. Before the supervisor has ever beaten nothing happens (a bench run)."""
+    from masc.runtime.heartbeat import SUPERVISOR, SUPERVISOR_LOST_AFTER_S
+    from schemas import Heartbeat
+
+    loop = Loop()
+    loop.step(hands(0.0))
+    loop.engage(1.0)
+    beat = Heartbeat(header=unstamped(), process=SUPERVISOR, pid=1)
+    last_beat = None
+    for _ in range(int(1.0 / DT)):  # beating: the motor pushes
+        if loop.k % 20 == 0:
+            loop.inp.deliver("system/heartbeat", beat, loop.t)
+            last_beat = loop.t
+        s = loop.step(command(1.0, True))
+        assert s.engaged and not loop.core.exit_requested
+    assert s.tau_ff_applied_nm > 0.5
+    while loop.t - last_beat <= SUPERVISOR_LOST_AFTER_S:  # silent, but not yet for long
+        s = loop.step(command(1.0, True))
+        assert s.engaged
+    s = loop.step(command(1.0, True))
+    assert not s.engaged and s.tau_ff_applied_nm == 0.0, "released at once"
+    t_lost = loop.t
+    while loop.t - t_lost < 0.25:
+        s = loop.step(command(1.0, True))
+        assert not s.engaged and s.tau_ff_applied_nm == 0.0
+    assert loop.core.exit_requested
+    # a core that never heard a supervisor (a bench run, a replay) is not affected
+    alone = Loop()
+    alone.step(hands(0.0))
+    alone.engage(1.0)
+    for _ in range(int(3.0 / DT)):
+        s = alone.step(command(1.0, True))
+    assert s.engaged and not alone.core.exit_requested
