@@ -10,6 +10,9 @@ MODEL := var/workload/model.joblib
 # The driver display's browser modules (three.js), installed from its package-lock.json.
 WEB := services/display
 WEB_STAMP := $(WEB)/node_modules/.installed
+# The experimenter pages' browser modules (the QR code; axe-core for their browser tests).
+PAGES := services/experimenter_api/web
+PAGES_STAMP := $(PAGES)/node_modules/.installed
 
 # Type-checked: the whole tree (stricter for the runtime, schemas, world and the cores:
 # pyproject.toml [tool.mypy]).
@@ -21,7 +24,7 @@ ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
 
 .PHONY: setup repair demo test lint format typecheck pytest browser-deps web-deps clean bench
 
-setup: $(STAMP) $(MODEL) $(WEB_STAMP)
+setup: $(STAMP) $(MODEL) $(WEB_STAMP) $(PAGES_STAMP)
 
 # casadi is installed a second time, alone and last. comma-deps-acados ships its own copy of
 # CasADi 3.6's files (casadi/__init__.py, casadi.py, _casadi.so, libcasadi.so*, tools/) at the same
@@ -58,18 +61,25 @@ repair:
 $(MODEL): $(STAMP) config/workload.yaml config/workload_sim.yaml config/eyes.yaml config/screen_layout.yaml
 	$(VENV)/bin/masc workload train --simulated --participants 6 --seed 1
 
-# three.js for the driver display, exactly as locked (npm ci; nothing is fetched at run time).
-# Debian's npm is installed when missing and run as root.
-web-deps: $(WEB_STAMP)
+# three.js for the driver display and the experimenter pages' modules, exactly as locked (npm ci;
+# nothing is fetched at run time). Debian's npm is installed when missing and run as root.
+web-deps: $(WEB_STAMP) $(PAGES_STAMP)
 
-$(WEB_STAMP): $(WEB)/package.json $(WEB)/package-lock.json
+define npm-ci
 	@if ! command -v npm >/dev/null; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq npm >/dev/null) ; \
 	  else echo "npm missing: run 'sudo apt-get install npm'" >&2; exit 1; fi; \
 	fi
-	cd $(WEB) && npm ci --no-audit --no-fund --loglevel=error
+	cd $(1) && npm ci --no-audit --no-fund --loglevel=error
 	touch $@
+endef
+
+$(WEB_STAMP): $(WEB)/package.json $(WEB)/package-lock.json
+	$(call npm-ci,$(WEB))
+
+$(PAGES_STAMP): $(PAGES)/package.json $(PAGES)/package-lock.json
+	$(call npm-ci,$(PAGES))
 
 # Debian's Chromium for the browser tests (Playwright drives it; no browser download).
 browser-deps:
@@ -103,4 +113,4 @@ bench: setup
 	$(VENV)/bin/masc bench all
 
 clean:
-	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache runs $(WEB)/node_modules
+	rm -rf $(VENV) .pytest_cache .mypy_cache .ruff_cache runs $(WEB)/node_modules $(PAGES)/node_modules

@@ -26,6 +26,7 @@ from fastapi import FastAPI
 from fastapi.middleware.cors import CORSMiddleware
 
 from .errors import install
+from .pairing import Pairing
 from .sessions import SessionManager
 from .settings import Settings
 from .store import IdentityStore, Store
@@ -50,6 +51,8 @@ class Runtime:
         self.estop_reason = ""
         self._estop_bus: Any = None
         self._estop_thread: Any = None
+        #: the pages' live view of the bus (hub.py), on this one session
+        self.hub: Any = None
 
     def start(self) -> None:
         from masc.runtime.bus import Bus, BusArgs, open_session
@@ -74,6 +77,22 @@ class Runtime:
         if self.endpoints:
             self.session = open_session(BusArgs(mode="client", connect=self.endpoints))
             self.bus = Bus(self.session, "experimenter_api", "")
+        self.live()
+
+    def live(self) -> Any:
+        """The live hub of the pages: the dashboard's topics subscribed once on this session
+        (health only without a bus)."""
+        if self.hub is None:
+            from .hub import LiveHub
+
+            self.hub = LiveHub(self.session, self.bus_state, lambda: self.estop_active)
+            self.hub.start()
+        return self.hub
+
+    def close_live(self) -> None:
+        if self.hub is not None:
+            self.hub.close()
+            self.hub = None
 
     def executor(self) -> Any:
         from masc.lab.processes import PROCESSES
@@ -181,6 +200,7 @@ class Runtime:
             return "unreachable"
 
     def close(self) -> None:
+        self.close_live()
         if self.session is not None:
             with contextlib.suppress(Exception):
                 self.bus.close()
@@ -205,6 +225,8 @@ def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
         if runtime is None:
             rt.start()
         app.state.runtime = rt
+        app.state.hub = rt.live()
+        app.state.pairing = Pairing()
         app.state.store = Store(settings.data)
         app.state.identity = IdentityStore(settings.data)
         app.state.sessions = SessionManager(
@@ -215,6 +237,8 @@ def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
         finally:
             if runtime is None:
                 rt.close()
+            else:
+                rt.close_live()
             app.state.store.close()
             app.state.identity.close()
 
@@ -234,10 +258,11 @@ def create_app(settings: Settings, runtime: Runtime | None = None) -> FastAPI:
             allow_headers=["Authorization", "Content-Type"],
         )
     install(app)
-    from .routers import exports, live, participants, sessions, studies, surveys, trials
+    from .routers import exports, live, pages, participants, sessions, studies, surveys, trials
 
-    for r in (studies, participants, sessions, trials, surveys, exports, live):
+    for r in (studies, participants, sessions, trials, surveys, exports, live, pages):
         app.include_router(r.router)
+    pages.mount(app)
     return app
 
 

@@ -337,6 +337,9 @@ class SessionManager:
                 "last_result": lv.last_result,
                 "order": eng.order,
                 "participant_seed": eng.participant_seed,
+                "consent": consent_state(eng),
+                #: results of the set-up steps so far (the last try of each)
+                "setup": {x.setup: x.result for x in eng.slots if x.kind == "setup" and x.result},
             }
 
     def attempts(self, sid: int) -> list[dict[str, Any]]:
@@ -383,6 +386,16 @@ class SessionManager:
                 return True
             time.sleep(0.05)
         return False
+
+
+def consent_state(eng: Session) -> str:
+    """given, pending, refused, or not-asked (the study asks for none)."""
+    slot = next((x for x in eng.slots if x.kind == "consent"), None)
+    if slot is None:
+        return "not-asked"
+    if slot.done:
+        return "given"
+    return "refused" if eng.ended is not None and eng.ended.reason == "no-consent" else "pending"
 
 
 def describe(due: Any) -> dict[str, Any]:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Annotated, Any, Literal
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, Request
 from pydantic import BaseModel, ConfigDict, Field
 
 from ..deps import Experimenter, SessionId, Sessions, StoreDep, get_runtime
@@ -72,6 +72,16 @@ def get_session(sid: SessionId, _: Experimenter, sessions: Sessions) -> dict[str
 @router.get("/{sid}/token")
 def participant_token(sid: SessionId, _: Experimenter, store: StoreDep) -> dict[str, str]:
     return {"participant_token": store.session(sid)["token"]}
+
+
+@router.post("/{sid}/pairing", status_code=201)
+def pairing(sid: SessionId, request: Request, _: Experimenter, store: StoreDep) -> dict[str, Any]:
+    """A one-time code that opens the participant's survey page for this session (pairing.py):
+    shown as a link and a QR code of /survey#pair=CODE, or typed on the page."""
+    store.session(sid)  # 404 for an unknown session
+    pair = request.app.state.pairing
+    code, ttl = pair.issue(sid)
+    return {"code": pair.pretty(code), "expires_in_s": ttl, "path": f"/survey#pair={code}"}
 
 
 @router.post("/{sid}/setup/{step}")

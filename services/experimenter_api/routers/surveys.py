@@ -4,12 +4,12 @@ from __future__ import annotations
 
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends
+from fastapi import APIRouter, Depends, HTTPException, Request
 from pydantic import BaseModel, ConfigDict, Field
 
-from schemas.survey import SURVEYS, SurveyAnswer
+from schemas.survey import SURVEYS, TLX_PAIRS, SurveyAnswer
 
-from ..deps import ParticipantSession, Sessions, get_identity
+from ..deps import ParticipantSession, Sessions, StoreDep, get_identity
 from ..store import IdentityStore
 
 router = APIRouter(prefix="/api/participant", tags=["surveys"])
@@ -30,6 +30,24 @@ class Submission(BaseModel):
     key: Annotated[str, Field(min_length=8, max_length=64, pattern=r"^[A-Za-z0-9_-]+$")]
 
 
+class Pair(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    #: the code the dashboard shows (dashes and spaces ignored, any case)
+    code: Annotated[str, Field(min_length=4, max_length=24)]
+
+
+@router.post("/pair")
+def pair(request: Request, store: StoreDep, body: Pair) -> dict[str, Any]:
+    """Trade a one-time pairing code for the session's participant token (no token needed: the
+    code is the credential; it works once)."""
+    sid = request.app.state.pairing.redeem(body.code)
+    if sid is None:
+        raise HTTPException(403, "unknown, used or expired code: ask the experimenter for another")
+    row = store.session(sid)
+    store.log("participant", "paired", {}, sid)
+    return {"participant_token": row["token"], "participant": row["participant"]}
+
+
 @router.get("/state")
 def state(sid: ParticipantSession, sessions: Sessions) -> dict[str, Any]:
     st = sessions.state(sid)
@@ -37,6 +55,9 @@ def state(sid: ParticipantSession, sessions: Sessions) -> dict[str, Any]:
     view: dict[str, Any] = {"due": due, "progress": st["progress"], "phase": st["phase"]}
     if due["kind"] == "survey":
         view["surveys"] = {p["survey"]: SURVEYS[p["survey"]].model_dump() for p in due["pages"]}
+        if any(p["pairwise"] for p in due["pages"]):
+            #: the pairs in the order the answer lists their winners
+            view["tlx_pairs"] = [list(pr) for pr in TLX_PAIRS]
     elif due["kind"] == "consent":
         view["surveys"] = {"consent": SURVEYS["consent"].model_dump()}
     return view

@@ -27,8 +27,11 @@ with TestClient(APP) as _client:
         "/api/sessions", json={"participant": "sub-01", "study": "exp3"}, headers=_h
     ).json()["participant_token"]
 
-# a simulated session runs whole studies in the background: not a fuzzing target
-schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(path_regex=r".*/simulate$")
+# a simulated session runs whole studies in the background, and the live stream never ends (its
+# 401/403 are in test_dashboard_api.py): not fuzzing targets
+schema = schemathesis.openapi.from_asgi("/openapi.json", APP).exclude(
+    path_regex=r".*/simulate$|^/api/live/stream$"
+)
 
 
 @pytest.fixture(scope="module", autouse=True)
