@@ -395,6 +395,7 @@ async function showStudy() {
   ui.scheduleOf = name;
   try {
     const sched = await api("GET", `/api/studies/${encodeURIComponent(name)}/schedule`);
+    if (ui.scheduleOf !== name) return; // another study was chosen meanwhile
     const rows = Object.entries(sched);
     const n = rows.length ? rows[0][1].length : 0;
     const head = el("tr", {}, el("th", { scope: "col" }, "participant"), ...Array.from({ length: n }, (_, i) => el("th", { scope: "col" }, `${i + 1}`)));
@@ -483,6 +484,7 @@ function selectSession(sid) {
     $("plot").hidden = true;
     ui.attemptsKey = "";
     ui.lastResultKey = "";
+    ui.attempts = [];
   }
   ui.sid = sid;
   $("session-select").value = String(sid);
@@ -568,7 +570,8 @@ function renderSession(st) {
     el("td", {}, el("span", { class: `pill ${r.ok ? "ok" : "crit"}` }, r.ok ? "ok" : "failed")),
     el("td", { class: "mono" }, Object.entries(r).filter(([k]) => k !== "ok").map(([k, v]) => `${k} ${typeof v === "number" ? fmt(v, 3) : v}`).join(", "))));
   $("setup-results").tBodies[0].replaceChildren(...rows);
-  renderResult(st.last_result);
+  if (st.last_result && st.last_result.trial) renderResult(st.last_result);
+  else if (!ui.attempts || !ui.attempts.length) renderResult(null);
 }
 
 function controlMsg(text, bad = false) {
@@ -687,6 +690,12 @@ async function loadAttempts() {
   try {
     list = await api("GET", `${S()}/attempts`);
   } catch { return; }
+  ui.attempts = list;
+  if (ui.state && !(ui.state.last_result && ui.state.last_result.trial) && list.length) {
+    // an in-silico session reports no last result: its last attempt is the one to show
+    const a = list[list.length - 1];
+    renderResult({ trial: a.trial_id, ended_by: a.state, reason: a.flags.join(", "), metrics: a.metrics });
+  }
   const body = $("attempts").tBodies[0];
   body.replaceChildren(...list.map((a) => {
     const [, participant, trial] = a.log.split("/");
