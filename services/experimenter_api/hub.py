@@ -66,17 +66,21 @@ class Latency:
         default_factory=lambda: collections.deque(maxlen=LATENCIES_KEPT)
     )
 
-    def summary(self) -> dict[str, Any]:
-        def pct(xs: collections.deque[float], q: float) -> float | None:
-            return round(float(np.percentile(list(xs), q)), 2) if xs else None
+    def summary(self, last: int | None = None) -> dict[str, Any]:
+        """Percentiles over every sample kept, or the `last` ones."""
+        pub = list(self.from_publish_ms)[-last:] if last else list(self.from_publish_ms)
+        rec = list(self.from_receive_ms)[-last:] if last else list(self.from_receive_ms)
+
+        def pct(xs: list[float], q: float) -> float | None:
+            return round(float(np.percentile(xs, q)), 2) if xs else None
 
         return {
-            "samples": len(self.from_publish_ms),
-            "publish_to_drawn_p50_ms": pct(self.from_publish_ms, 50),
-            "publish_to_drawn_p95_ms": pct(self.from_publish_ms, 95),
-            "publish_to_drawn_max_ms": pct(self.from_publish_ms, 100),
-            "receive_to_drawn_p50_ms": pct(self.from_receive_ms, 50),
-            "receive_to_drawn_p95_ms": pct(self.from_receive_ms, 95),
+            "samples": len(pub),
+            "publish_to_drawn_p50_ms": pct(pub, 50),
+            "publish_to_drawn_p95_ms": pct(pub, 95),
+            "publish_to_drawn_max_ms": pct(pub, 100),
+            "receive_to_drawn_p50_ms": pct(rec, 50),
+            "receive_to_drawn_p95_ms": pct(rec, 95),
         }
 
 
@@ -223,10 +227,11 @@ class LiveHub:
                 n += 1
         return n
 
-    def stats(self) -> dict[str, Any]:
+    def stats(self, last: int | None = None) -> dict[str, Any]:
         with self.lock:
             return {
-                "latency": self.latency.summary(),
+                "latency": self.latency.summary(last),
+                "drawn": len(self.latency.from_publish_ms),
                 "pages": len(self.clients),
                 "dropped": {str(k): c.dropped for k, c in self.clients.items()},
                 "rejected": dict(self.rejected),

@@ -17,6 +17,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 from schemas import (
+    TOPICS,
     ArbiterOutput,
     EmergencyStop,
     Message,
@@ -270,7 +271,9 @@ class LiveView:
             la = self.launcher.get(n, {})
             stale = []
             if s is not None and s.state == "running" and age is not None and age < STATUS_STALE_S:
-                stale = sorted(k for k, i in s.inputs.items() if not i.alive)
+                # an aperiodic input (events, the stop) is quiet when nothing happens: not stale
+                periodic = {k for k in s.inputs if k not in TOPICS or TOPICS[k].rate_hz > 0}
+                stale = sorted(k for k, i in s.inputs.items() if not i.alive and k in periodic)
             out.append({
                 "name": n,
                 "alive": self.alive.get(n),

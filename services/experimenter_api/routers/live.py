@@ -8,7 +8,7 @@ import time
 from collections.abc import AsyncIterator
 from typing import Annotated, Any
 
-from fastapi import APIRouter, Depends, Request
+from fastapi import APIRouter, Depends, Query, Request
 from fastapi.responses import StreamingResponse
 from pydantic import BaseModel, ConfigDict, Field
 
@@ -118,6 +118,11 @@ def drawn(_: Experimenter, hub: Hub, body: Drawn) -> dict[str, int]:
 
 
 @router.get("/live/stats")
-def live_stats(_: Experimenter, hub: Hub) -> dict[str, Any]:
-    """Bus message -> drawn latency of the pages, pages watching, messages refused."""
-    return hub.stats()
+def live_stats(
+    _: Experimenter,
+    hub: Hub,
+    last: Annotated[int | None, Query(ge=1, le=20_000, description="the last N samples")] = None,
+) -> dict[str, Any]:
+    """Bus message -> drawn latency of the pages (every sample kept, or the last N), pages
+    watching, messages refused."""
+    return hub.stats(last)

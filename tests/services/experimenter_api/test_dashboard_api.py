@@ -9,6 +9,7 @@ from __future__ import annotations
 import pytest
 from fastapi.testclient import TestClient
 
+from services.experimenter_api.hub import Latency
 from services.experimenter_api.main import Runtime, create_app
 from services.experimenter_api.pairing import TTL_S, Pairing
 from services.experimenter_api.routers.pages import VENDOR
@@ -90,7 +91,21 @@ def test_live_endpoints_need_the_token_and_refuse_bad_input(app):
                 {"frames": [[1, 1.0]], "more": 1}):  # fmt: skip
         assert app.post("/api/live/drawn", json=bad, headers=H).status_code == 422, bad
     st = app.get("/api/live/stats", headers=H).json()
-    assert st["latency"]["samples"] == 0 and st["pages"] == 0
+    assert st["latency"]["samples"] == 0 and st["pages"] == 0 and st["drawn"] == 0
+    assert app.get("/api/live/stats?last=10", headers=H).status_code == 200
+    for bad in ("0", "-1", "20001", "x"):
+        assert app.get(f"/api/live/stats?last={bad}", headers=H).status_code == 422, bad
+
+
+def test_latency_over_every_sample_or_the_last_ones():
+    lat = Latency()
+    lat.from_publish_ms.extend([100.0] * 50 + [10.0] * 50)
+    lat.from_receive_ms.extend([90.0] * 50 + [5.0] * 50)
+    every, last = lat.summary(), lat.summary(50)
+    assert every["samples"] == 100 and every["publish_to_drawn_max_ms"] == 100.0
+    assert last["samples"] == 50 and last["publish_to_drawn_max_ms"] == 10.0
+    assert last["receive_to_drawn_p95_ms"] == 5.0
+
 
 
 def test_session_state_says_consent_and_setup_results(app):

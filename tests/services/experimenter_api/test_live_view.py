@@ -93,7 +93,8 @@ def test_health_lists_every_process_from_liveliness_launcher_and_status():
     view.set_alive("arbiter", False)
     view.on_message("system/processes", processes(vehicle="running", autonomy="crashed",
                                                    workload="restarting"), t)  # fmt: skip
-    view.on_message("system/status", status("vehicle"), t)
+    # the stop is aperiodic: quiet is not stale
+    view.on_message("system/status", status("vehicle", stale=("system/estop",)), t)
     view.on_message("system/status", status("autonomy", stale=("autonomy/plan",)), t)
     view.on_message("system/status", status("display", state="idle", stale=("vehicle/state",)), t)
     h = view.health(t, "ok", False)
