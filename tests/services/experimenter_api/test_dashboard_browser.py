@@ -10,7 +10,8 @@ steps marked by hand):
   demographics with the keyboard and the sickness questionnaire with clicks; what is stored is
   what was entered; a second submission is refused by the page itself;
 - the service stopped: both pages say it cannot be reached; started again on the same data, both
-  recover by themselves;
+  recover by themselves; the bus's router stopped: the dashboard says the bus cannot be reached,
+  and recovers when it is back;
 - axe-core finds no serious or critical accessibility violation on either page."""
 
 from __future__ import annotations
@@ -19,6 +20,9 @@ import csv
 import io
 import json
 import shutil
+import signal
+import subprocess
+import sys
 
 import httpx
 import pytest
@@ -228,3 +232,68 @@ def test_dashboard_and_survey_page(tmp_path):
     # the one console error allowed: the requests that failed while the service was down
     real = [e for e in errors if "Failed to load resource" not in e and "ERR_" not in e]
     assert real == [], real
+
+
+def test_dashboard_says_when_the_bus_is_unreachable_and_recovers(tmp_path):
+    """The service up, its router gone: the dashboard says the bus cannot be reached (a bar and
+    a critical alert); the router back on the same port: both go by themselves."""
+    from playwright.sync_api import sync_playwright
+
+    rport = free_port()
+    endpoint = f"tcp/127.0.0.1:{rport}"
+    router = Router(endpoint)
+    args = ("--profile", "", "--connect", endpoint, "--no-supervise")
+    try:
+        with (
+            service(tmp_path / "lab", free_port(), *args) as svc,
+            sync_playwright() as pw,
+        ):
+            browser = pw.chromium.launch(executable_path=CHROMIUM, args=CHROMIUM_ARGS)
+            try:
+                dash = browser.new_page(viewport={"width": 1400, "height": 900})
+                sign_in(dash, svc.url, svc.token)
+                dash.wait_for_function("document.getElementById('conn-bus').textContent"
+                                       " === 'bus: ok'")  # fmt: skip
+                assert dash.evaluate("document.getElementById('offline').hidden") is True
+                router.stop()
+                dash.wait_for_function("document.getElementById('offline').dataset.what"
+                                       " === 'bus'", timeout=20_000)  # fmt: skip
+                assert "bus (Zenoh router) cannot be reached" in dash.text_content("#offline")
+                dash.wait_for_selector("#alerts [data-alert=bus]", timeout=5_000)
+                assert dash.text_content("#conn-bus") == "bus: unreachable"
+                router.start()
+                dash.wait_for_function("document.getElementById('offline').hidden",
+                                       timeout=60_000)  # fmt: skip
+                dash.wait_for_selector("#alerts [data-alert=bus]", state="detached",
+                                       timeout=5_000)  # fmt: skip
+                assert dash.text_content("#conn-bus") == "bus: ok"
+            finally:
+                browser.close()
+    finally:
+        router.stop()
+
+
+class Router:
+    """`python -m masc.runtime.router` on an endpoint, stoppable and startable again."""
+
+    def __init__(self, endpoint: str) -> None:
+        self.endpoint = endpoint
+        self.proc: subprocess.Popen[bytes] | None = None
+        self.start()
+
+    def start(self) -> None:
+        self.proc = subprocess.Popen(
+            [sys.executable, "-m", "masc.runtime.router", "--listen", self.endpoint],
+            stdout=subprocess.PIPE, stderr=subprocess.STDOUT)  # fmt: skip
+        assert self.proc.stdout is not None
+        self.proc.stdout.readline()  # "router listening on ..."
+
+    def stop(self) -> None:
+        if self.proc is not None and self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(10)
+        self.proc = None

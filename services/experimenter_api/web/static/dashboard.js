@@ -252,6 +252,9 @@ function surv(sv) {
   return sv && sv.n ? `${fmt(sv.accuracy_pct, 0)} % of ${sv.n}` : "–";
 }
 
+// a long name (surveillance_page) may wrap after its underscores, never inside a word
+const breakable = (name) => name.split("_").flatMap((part, i) => (i ? [el("wbr"), `_${part}`] : [part]));
+
 function onHealth(h) {
   if (!h) return;
   ui.health = h;
@@ -260,7 +263,7 @@ function onHealth(h) {
   setEstop(h.estop.active, h.estop.reason);
   $("h-estop").textContent = h.estop.active ? `ACTIVE${h.estop.reason ? ` (${h.estop.reason})` : ""}` : "released";
   const eyes = h.eyes;
-  $("h-eyes").textContent = eyes ? `${eyes.device || "?"}: ${eyes.link || "no status"}${eyes.detail ? ` (${eyes.detail})` : ""}` : "no eye tracker on the bus";
+  $("h-eyes").textContent = eyes ? `${eyes.device || "tracker"}: ${eyes.link || "no status"}${eyes.detail ? ` (${eyes.detail})` : ""}` : "no eye tracker on the bus";
   $("h-estimator").textContent = eyes && eyes.estimator ? `${eyes.estimator} (${eyes.source})` : "–";
   $("r-surv").textContent = surv(h.surveillance);
   const body = $("processes").tBodies[0];
@@ -268,12 +271,12 @@ function onHealth(h) {
     const bad = p.launcher === "crashed" || p.alive === false;
     const warn = p.launcher === "restarting" || p.status_stale || p.stale_inputs.length;
     return el("tr", { class: bad ? "bad" : "" },
-      el("th", { scope: "row" }, p.name),
+      el("th", { scope: "row" }, ...breakable(p.name)),
       el("td", {}, el("span", { class: `pill ${p.alive ? "ok" : p.alive === false ? "crit" : ""}` }, p.alive === null ? "?" : p.alive ? "yes" : "no")),
       el("td", {}, el("span", { class: `pill ${p.launcher === "crashed" ? "crit" : p.launcher === "restarting" ? "warn" : ""}` }, p.launcher || "–"),
         p.restarts ? ` ${p.restarts}×` : ""),
-      el("td", {}, p.status_stale ? el("span", { class: "pill warn" }, "silent") : (p.state || "–")),
-      el("td", {}, warn && p.stale_inputs.length ? el("span", { class: "pill warn" }, `stale ${p.stale_inputs.join(", ")}`) : "ok"));
+      el("td", {}, p.status_stale ? el("span", { class: "pill warn" }, "silent") : (p.state || "–"),
+        warn && p.stale_inputs.length ? el("div", { class: "pill warn" }, `stale ${p.stale_inputs.join(", ")}`) : ""));
   }));
   renderAlerts();
 }
@@ -390,7 +393,7 @@ async function showStudy() {
   const name = $("study-select").value;
   const st = ui.studies.find((s) => s.name === name);
   if (!st) return;
-  $("study-info").textContent = `${st.conditions.length} conditions, ${st.participants} participants, surveys ${st.surveys.join(", ") || "none"}${st.surveys_per_half.length ? `, per half ${st.surveys_per_half.join(", ")}` : ""}; about ${st.expected_minutes} min a session`;
+  $("study-info").textContent = `${st.conditions.length} conditions, ${st.participants} participants, surveys ${st.surveys.join(", ") || "none"}${st.surveys_per_half.length ? `, per half ${st.surveys_per_half.join(", ")}` : ""}${st.expected_minutes ? `; about ${st.expected_minutes} min a session` : ""}`;
   if (ui.scheduleOf === name) return;
   ui.scheduleOf = name;
   try {
@@ -516,7 +519,7 @@ function dueText(d, st) {
     case "consent": return "Waiting for the participant's consent (survey page)";
     case "survey": return `Survey ${d.step} on the participant's page: ${d.pages.map((p) => `${p.survey}${p.half ? ` (half ${p.half})` : ""}${p.pairwise ? " + pairs" : ""}`).join(", ")}`;
     case "setup": return `Set-up: ${d.step.replace("_", " ")}`;
-    case "trial": return `${d.phase === "training" ? "Training" : "Trial"} ${d.position}: ${d.label}, track ${d.track}, attempt ${d.attempt + 1}${st.running ? ` (${st.phase})` : ""}`;
+    case "trial": return `${d.phase === "training" ? "Training" : "Trial"} ${d.position}: ${d.label}, track ${d.track}, attempt ${st.running ? d.attempt : d.attempt + 1}${st.running ? ` (${st.phase})` : ""}`;
     case "break": return `Break after trial ${d.after}`;
     case "done": return `Session done: ${d.reason}${d.detail ? ` (${d.detail})` : ""}`;
     default: return d.kind;
@@ -691,9 +694,10 @@ async function loadAttempts() {
     list = await api("GET", `${S()}/attempts`);
   } catch { return; }
   ui.attempts = list;
-  if (ui.state && !(ui.state.last_result && ui.state.last_result.trial) && list.length) {
+  const ended = list.filter((a) => a.state !== "running");
+  if (ui.state && !(ui.state.last_result && ui.state.last_result.trial) && ended.length) {
     // an in-silico session reports no last result: its last attempt is the one to show
-    const a = list[list.length - 1];
+    const a = ended[ended.length - 1];
     renderResult({ trial: a.trial_id, ended_by: a.state, reason: a.flags.join(", "), metrics: a.metrics });
   }
   const body = $("attempts").tBodies[0];

@@ -234,7 +234,9 @@ export class Traces {
     const n = STRIPS.length, gap = 6 * dpr, left = 46 * dpr, right = 8 * dpr;
     const sh = (h - gap * (n + 1)) / n;
     const last = this.samples[this.samples.length - 1];
-    const t1 = last ? last.t_s : WINDOW_S, t0 = t1 - WINDOW_S;
+    // the window fills from the left until WINDOW_S have passed, then scrolls
+    const first = this.samples[0];
+    const t0 = last ? Math.max(first.t_s, last.t_s - WINDOW_S) : 0, t1 = t0 + WINDOW_S;
     g.font = `${11 * dpr}px sans-serif`;
     STRIPS.forEach((strip, i) => {
       const top = gap + i * (sh + gap);
@@ -281,6 +283,6 @@ export class Traces {
       g.restore();
     });
     g.fillStyle = "#4a5360";
-    g.fillText(`trial time ${t0.toFixed(0)}–${t1.toFixed(0)} s`, left, h - 1 * dpr);
+    g.fillText(`trial time ${t0.toFixed(0)}–${t1.toFixed(0)} s`, left + 4 * dpr, h - 1 * dpr);
   }
 }
