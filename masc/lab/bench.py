@@ -9,6 +9,7 @@ masc bench workload  workload estimator update latency at 10 Hz
 masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
 masc bench estop     emergency stop -> wheel torque at exactly zero
 masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
+masc bench dashboard experimenter dashboard: bus message -> trace sample drawn in the browser
 masc bench all       plant, trial, bus, arbiter
 """
 
@@ -311,6 +312,10 @@ def run_bench(name: str, a) -> dict:
         from services.display.bench import bench_display
 
         return bench_display()
+    if name == "dashboard":
+        from services.experimenter_api.bench import bench_dashboard
+
+        return bench_dashboard()
     if name == "all":
         out: dict = {}
         for n in ("plant", "trial", "bus", "arbiter"):

@@ -6,9 +6,12 @@ attempt's figure is made from its log."""
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from fastapi.testclient import TestClient
 
+from services.experimenter_api.bench import cpu_s
 from services.experimenter_api.hub import Latency
 from services.experimenter_api.main import Runtime, create_app
 from services.experimenter_api.pairing import TTL_S, Pairing
@@ -106,6 +109,11 @@ def test_latency_over_every_sample_or_the_last_ones():
     assert last["samples"] == 50 and last["publish_to_drawn_max_ms"] == 10.0
     assert last["receive_to_drawn_p95_ms"] == 5.0
 
+
+def test_the_benchmark_reads_a_process_cpu_time():
+    spent = cpu_s(os.getpid())
+    assert spent is None or spent > 0.0  # None off Linux
+    assert cpu_s(2**22 + 7) is None  # no such process
 
 
 def test_session_state_says_consent_and_setup_results(app):
