@@ -16,6 +16,7 @@ from pydantic import Field
 from masc.runtime.config import Params, load_params
 from masc.runtime.core import Core, Inputs, Output
 from schemas import (
+    TOPICS,
     AutonomyPlan,
     SpeedLimit,
     TrialConfig,
@@ -31,6 +32,10 @@ from services.autonomy.planner import Planner, PlanRequest, PlanResult
 from services.autonomy.speed_limit import SpeedLimiter
 from world.steering import SteeringParams
 from world.track import Track, load_track
+
+#: the speed limit's publication period (the topic table's rate)
+LIMIT_PERIOD_S = TOPICS["autonomy/speed_limit"].period_s
+_TIME_EPS_S = 1e-6  # step times are sums of periods: k * 0.02 may fall just short of k * 0.1
 
 
 class AutonomyParams(Params):
@@ -81,6 +86,7 @@ class AutonomyCore(Core):
         self.limiter = SpeedLimiter(cfg.speed)
         self.period_s = self.p.replan_period_s
         self.planner = self._make_planner(cfg)
+        self._limit_due_s = -math.inf  # next time the speed limit is published
 
     def _make_planner(self, cfg: TrialConfig) -> Planner:
         if cfg.autonomy == "geometric":
@@ -120,20 +126,27 @@ class AutonomyCore(Core):
         )
         gamma_hat = min(1.0, gamma / math.radians(self.p.gamma_max_deg_s))
         vmax, fallback = self.limiter.limit(w, tau_h, gamma_hat)
-        out: list[Output] = [
-            (
-                "autonomy/speed_limit",
-                SpeedLimit(
-                    header=unstamped(valid=not fallback),
-                    mode=self.cfg.speed,
-                    speed_max_mps=float(vmax),
-                    w=None if w is None else float(w),
-                    tau_h_nm=float(tau_h),
-                    gamma_hat=float(gamma_hat),
-                    fallback=fallback,
-                ),
+        out: list[Output] = []
+        # The limit is computed every step (the planner uses it) but published at its topic's
+        # rate: the NMPC's executor steps at 50 Hz, the topic is 10 Hz.
+        if t_s + _TIME_EPS_S >= self._limit_due_s:
+            self._limit_due_s += LIMIT_PERIOD_S
+            if self._limit_due_s <= t_s:  # the first one, or a period missed: resynchronise
+                self._limit_due_s = t_s + LIMIT_PERIOD_S
+            out.append(
+                (
+                    "autonomy/speed_limit",
+                    SpeedLimit(
+                        header=unstamped(valid=not fallback),
+                        mode=self.cfg.speed,
+                        speed_max_mps=float(vmax),
+                        w=None if w is None else float(w),
+                        tau_h_nm=float(tau_h),
+                        gamma_hat=float(gamma_hat),
+                        fallback=fallback,
+                    ),
+                )
             )
-        ]
         if not isinstance(veh, VehicleState):
             return out  # no perception: publish no plan (the vehicle safe-stops on a stale plan)
         req = PlanRequest(
