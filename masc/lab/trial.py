@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import json
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -37,6 +38,9 @@ from world.track import load_track
 
 LOGGED = tuple(k for k, s in TOPICS.items() if s.logged)
 END_EVENTS = ("finished", "rollover")
+#: real time: the start command (with the trial epoch) is repeated this often for services that
+#: restart during the trial
+START_REPEAT_S = 1.0
 
 
 @dataclass
@@ -232,12 +236,12 @@ def run_realtime(
             start = TrialControl(header=unstamped(), command="start", t0_mono_ns=t0_ns)
             t_wall0 = time.perf_counter()
             next_states = 0.0
-            next_start = 0.0
+            next_start = -math.inf  # the first announcement at once, then one a second
             with _writer(cfg, out) as log:
                 while True:
                     t = (time.monotonic_ns() - t0_ns) / 1e9
-                    if t >= next_start - start_delay_s:
-                        next_start = max(t, 0.0) + 1.0
+                    if t >= next_start:
+                        next_start = t + START_REPEAT_S
                         bus.publish("trial/control", start, max(0.0, t))
                     states = launcher.poll()
                     if t >= next_states:
