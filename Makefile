@@ -16,7 +16,7 @@ TYPED := masc schemas services world analysis
 CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)
 ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
 
-.PHONY: setup repair demo test lint format typecheck pytest browser-deps clean bench
+.PHONY: setup repair demo test lint format typecheck pytest browser-deps clean bench refs
 
 setup: $(STAMP) $(MODEL)
 
@@ -82,6 +82,11 @@ pytest: setup browser-deps
 	$(PY) -m pytest -q
 
 test: lint typecheck pytest
+
+# Process replay (docs/testing.md): regenerate the pinned reference outputs (and record the input
+# log if it is missing: one real-time trial); `make refs ARGS=--record` records it again.
+refs: setup
+	$(PY) tests/replay/refs.py $(ARGS)
 
 bench: setup
 	$(VENV)/bin/masc bench all

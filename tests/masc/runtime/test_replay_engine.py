@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 
 from masc.lab.processes import build_core, core_entries
 from masc.lab.trial import run_inprocess
+from masc.runtime.config import SETTINGS_ENV, raw_config
 from masc.runtime.core import Core, Inputs, Output
 from masc.runtime.mcaplog import read_log, read_metadata
 from masc.runtime.replay import Recorded, receive_rule, replay
@@ -87,13 +90,29 @@ def test_stops_when_done_and_shuts_down_at_the_last_tick():
 
 def test_other_keys_are_not_delivered():
     core = Echo()
-    rec = [Recorded("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=1.0), 0), _wheel(0)]
+    rec = [
+        Recorded("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=1.0, hands_on=True), 0),
+        _wheel(0),
+    ]
     replay(core, rec, 0.01, trial_id="t")
     assert [n for _, n, _ in core.seen] == [0, 1]
 
 
+@pytest.fixture
+def nmpc_without_wall_clock_budget(monkeypatch):
+    """IPOPT's wall-clock budget lifted: a solve's outcome then depends on its inputs only, not on
+    the machine's load (the trial and its replays solve the same problems at different times)."""
+    monkeypatch.setenv(SETTINGS_ENV, json.dumps({"nmpc": {"timeout_s": 60.0}}))
+    raw_config.cache_clear()
+    yield
+    monkeypatch.delenv(SETTINGS_ENV)
+    raw_config.cache_clear()
+
+
 @pytest.mark.slow
-def test_replay_of_an_in_process_trial_reproduces_every_core(tmp_path):
+def test_replay_of_an_in_process_trial_reproduces_every_core(
+    tmp_path, nmpc_without_wall_clock_budget
+):
     """Each core replayed on the log of the in-process trial it ran in publishes exactly what it
     logged there (the solver's measured wall time aside)."""
     cfg = TrialConfig(

@@ -1,0 +1,674 @@
+"""Process replay: the recorded trial, the replay cases (one per service core and variant), how
+their outputs are compared with the pinned references, and what makes a replay meaningful.
+
+Used by tests/replay/test_replay.py (the check), tests/replay/refs.py (``make refs``: records the
+input log once, regenerates the references) and tests/replay/mutate.py (``make mutants``).
+See docs/testing.md.
+"""
+
+from __future__ import annotations
+
+import json
+import lzma
+import math
+import os
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass, field
+from functools import cache
+from itertools import pairwise
+from pathlib import Path
+from typing import Any
+
+from masc.lab.processes import build_core
+from masc.runtime.config import SETTINGS_ENV, apply_settings, raw_config
+from masc.runtime.core import Core
+from masc.runtime.mcaplog import read_log, read_metadata
+from masc.runtime.replay import Published, Recorded, receive_rule, replay
+from schemas import TrialConfig
+
+REPO = Path(__file__).resolve().parents[2]
+#: the recorded inputs: a real-time trial (every service its own process on the bus)
+LOG = REPO / "tests" / "data" / "replay_trial.mcap"
+#: the pinned reference outputs, one xz-compressed JSON-lines file per case
+REFS = REPO / "tests" / "replay" / "refs"
+
+#: The recorded trial: the simulated participant steering against the geometric autonomy (a
+#: biased centre line, so they disagree and beta drops under adaptive consolidation), the
+#: adaptive speed limit, two obstacles, the surveillance task at high then low pace (the
+#: participant answers some sets, misses others), a known workload of 65 (the live estimator is
+#: replayed on the participant's recorded gaze). The track takes about 40 s: the estimator
+#: measures its pupil baseline for the first 30 s, and the log stays small (docs/testing.md).
+RECORD_CONFIG = TrialConfig(
+    trial_id="replay",
+    track="gen:3:560",
+    driver="model",
+    autonomy="geometric",
+    consolidation="adaptive",
+    speed="adaptive",
+    bias_m=0.5,
+    workload="known:65",
+    obstacles=True,
+    obstacle_count=2,
+    urgency="high",
+    pace_schedule=["high", "low"],
+    seed=3,
+    participant_seed=3,
+    max_time_s=70.0,
+)
+
+
+@dataclass(frozen=True)
+class Fault:
+    """A process of the recorded trial frozen (SIGSTOP) from t_s to t_s + duration_s (SIGCONT),
+    as the system tests inject faults: its outputs stop, its inputs queue up."""
+
+    process: str
+    t_s: float
+    duration_s: float
+    why: str
+
+
+#: The faults of the recorded trial, so that the replay runs every core's fallbacks as well.
+RECORD_FAULTS: tuple[Fault, ...] = (
+    Fault("arbiter", 4.0, 0.3, "no command: the wheel's watchdog trips, a fresh engagement"),
+    Fault("autonomy", 8.0, 4.5, "no plan: the vehicle's safe stop, the arbiter's plan-stale"),
+    Fault("participant", 17.0, 6.0, "hands off: the autonomy drives into the first obstacle"),
+    Fault("vehicle", 27.0, 0.5, "no vehicle state: no plan, the display holds its last frame"),
+    Fault("workload", 31.0, 1.5, "no estimate: beta = 1 and the speed limit's fallback"),
+)
+
+#: The NMPC without its wall-clock budget (config/nmpc.yaml timeout_s: IPOPT's max_wall_time
+#: and the limit on a cold retry): deterministic on any machine, whatever its load.
+NMPC_DETERMINISTIC: dict[str, Any] = {"nmpc": {"timeout_s": 60.0}}
+
+#: Compared as given nowhere: the publisher's monotonic clock (wall time in a live run; the
+#: replay derives it from the tick) and measured wall-clock durations.
+IGNORED_ALWAYS = ("header.t_mono_ns",)
+
+#: Reference floats are written with this many significant digits (far below every tolerance).
+REF_DIGITS = 10
+
+
+@dataclass(frozen=True)
+class Tolerance:
+    """|got - expected| <= abs + rel * |expected| for floats; everything else exactly."""
+
+    rel: float = 1e-7
+    abs: float = 1e-9
+
+    def ok(self, got: float, exp: float) -> bool:
+        return abs(got - exp) <= self.abs + self.rel * abs(exp)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One core replayed on the recorded inputs.
+
+    `process` is the process table entry whose `build(cfg, argv)` makes the core; `overrides`
+    change the log's TrialConfig for it (a variant: another planner, driver or workload source);
+    `module` is the module of the core's class (what the mutation runner mutates, with
+    `delegates`); `check` says why the replay was meaningful (a list of failures, empty when it
+    was)."""
+
+    name: str
+    process: str
+    module: str
+    check: Callable[[Replayed], list[str]]
+    overrides: dict[str, Any] = field(default_factory=dict)
+    tolerance: Tolerance = Tolerance()
+    ignored: tuple[str, ...] = ()
+    #: further modules of the service whose behaviour the core's outputs show (mutated too)
+    delegates: tuple[str, ...] = ()
+    #: recorded input keys withheld from the core (a variant: another input path)
+    without: tuple[str, ...] = ()
+    #: tuning settings in force while the core is built (as `--set FILE.KEY=VALUE`)
+    settings: dict[str, Any] = field(default_factory=dict)
+    #: input key -> the case whose replayed outputs replace the recorded messages of that key
+    upstream: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def ref_path(self) -> Path:
+        return REFS / f"{self.name}.jsonl.xz"
+
+    def ignores(self, path: str) -> bool:
+        return path in IGNORED_ALWAYS or path in self.ignored
+
+
+@dataclass
+class Replayed:
+    """The outputs of one replay, with the log's facts the checks need."""
+
+    case: Case
+    outputs: list[Published]
+    obstacles_s: list[float]
+    duration_s: float
+
+    def of(self, key: str) -> list[Any]:
+        return [p.msg for p in self.outputs if p.key == key and not p.shutdown]
+
+
+# -- the recorded log ---------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Log:
+    config: TrialConfig
+    metadata: dict[str, str]
+    recorded: tuple[Recorded, ...]
+
+    @property
+    def t_end_s(self) -> float:
+        return max(r.log_time_ns for r in self.recorded) / 1e9
+
+    @property
+    def obstacles_s(self) -> list[float]:
+        return [float(v) for v in json.loads(self.metadata["obstacles_s"])]
+
+
+@cache
+def load_log(path: Path = LOG) -> Log:
+    if not path.exists():
+        raise FileNotFoundError(f"{path} missing: record it with `make refs`")
+    md = read_metadata(path)
+    cfg = TrialConfig.model_validate_json(md["config"])
+    rec = tuple(Recorded(k, m, t) for k, m, t in read_log(path, strict=True))
+    return Log(cfg, md, rec)
+
+
+def case_config(log: Log, case: Case) -> TrialConfig:
+    """The log's trial configuration with the case's overrides, run in-process (the NMPC emulates
+    its solve latency there: deterministic)."""
+    return log.config.model_copy(update={**case.overrides, "mode": "inprocess", "t0_mono_ns": 0})
+
+
+@contextmanager
+def settings_in_force(over: dict[str, Any]) -> Iterator[None]:
+    """Tuning settings (config/*.yaml values) in force in this process for the block."""
+    before = os.environ.get(SETTINGS_ENV)
+    apply_settings(over)
+    try:
+        yield
+    finally:
+        if before is None:
+            os.environ.pop(SETTINGS_ENV, None)
+        else:
+            os.environ[SETTINGS_ENV] = before
+        raw_config.cache_clear()
+
+
+def build(case: Case, log: Log) -> Core:
+    with settings_in_force(case.settings):
+        return build_core(case.process, case_config(log, case))
+
+
+def run_case(c: Case, log: Log | None = None) -> Replayed:
+    """Replay the recorded inputs through a fresh core of case `c`; the messages are read again for
+    every replay (a core may keep references to the messages it was given). With `upstream`, the
+    messages of a key come from another case's replay instead of the recording."""
+    log = log if log is not None else load_log()
+    core = build(c, log)
+    replaced = set(c.without) | set(c.upstream)
+    rec = [
+        Recorded(r.key, r.msg.model_copy(deep=True), r.log_time_ns)
+        for r in log.recorded
+        if r.key not in replaced
+    ]
+    for key, name in c.upstream.items():
+        # published at tick t, received then: delivered at the core's next tick
+        up = run_case(case(name), log)
+        rec += [
+            Recorded(key, p.msg, round(p.t_s * 1e9))
+            for p in up.outputs
+            if p.key == key and not p.shutdown
+        ]
+    if c.upstream:
+        rec.sort(key=lambda r: r.log_time_ns)  # stable: each key keeps its order
+    out = replay(
+        core, rec, log.t_end_s, trial_id=log.config.trial_id, rule=receive_rule(log.config.mode)
+    )
+    return Replayed(c, out, log.obstacles_s, log.t_end_s)
+
+
+# -- references: JSON lines, one output per line ------------------------------------------------
+
+
+def _rounded(x: Any) -> Any:
+    if isinstance(x, float):
+        return float(f"{x:.{REF_DIGITS}g}") if math.isfinite(x) else x
+    if isinstance(x, dict):
+        return {k: _rounded(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_rounded(v) for v in x]
+    return x
+
+
+def as_rows(outputs: list[Published]) -> list[dict[str, Any]]:
+    return [
+        {
+            "t": round(p.t_s, 9),
+            "key": p.key,
+            "shutdown": p.shutdown,
+            "msg": _rounded(p.msg.model_dump(mode="json")),
+        }
+        for p in outputs
+    ]
+
+
+def write_ref(case: Case, rows: list[dict[str, Any]]) -> int:
+    case.ref_path.parent.mkdir(parents=True, exist_ok=True)
+    text = "".join(json.dumps(r, separators=(",", ":")) + "\n" for r in rows)
+    # the same outputs give the same bytes (no spurious diffs on `make refs`)
+    data = lzma.compress(text.encode(), preset=9 | lzma.PRESET_EXTREME)
+    case.ref_path.write_bytes(data)
+    return len(data)
+
+
+def read_ref(case: Case) -> list[dict[str, Any]]:
+    if not case.ref_path.exists():
+        raise FileNotFoundError(f"no reference for {case.name}: run `make refs`")
+    with lzma.open(case.ref_path, "rt") as fh:
+        return [json.loads(line) for line in fh]
+
+
+# -- comparison ---------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Difference:
+    key: str
+    index: int  # message index within the key
+    t_s: float | None
+    field: str
+    expected: Any
+    got: Any
+
+    def describe(self, case: str) -> str:
+        at = f"t={self.t_s:.3f}s" if self.t_s is not None else "t=?"
+        return (
+            f"replay {case}: {self.key} message #{self.index} ({at}) field {self.field}: "
+            f"expected {self.expected!r}, got {self.got!r}"
+        )
+
+
+def _walk(exp: Any, got: Any, path: str, case: Case) -> Iterator[tuple[str, Any, Any]]:
+    if case.ignores(path):
+        return
+    if isinstance(exp, dict) and isinstance(got, dict):
+        for k in sorted(set(exp) | set(got)):
+            sub = f"{path}.{k}" if path else k
+            if k not in exp or k not in got:
+                if not case.ignores(sub):
+                    yield sub, exp.get(k, "<absent>"), got.get(k, "<absent>")
+                continue
+            yield from _walk(exp[k], got[k], sub, case)
+    elif isinstance(exp, list) and isinstance(got, list):
+        if len(exp) != len(got):
+            yield f"{path}.length", len(exp), len(got)
+            return
+        for i, (a, b) in enumerate(zip(exp, got, strict=True)):
+            yield from _walk(a, b, f"{path}[{i}]", case)
+    elif isinstance(exp, bool) or isinstance(got, bool):
+        if exp is not got:
+            yield path, exp, got
+    elif isinstance(exp, int | float) and isinstance(got, int | float):
+        if isinstance(exp, int) and isinstance(got, int):
+            if exp != got:
+                yield path, exp, got
+        elif not case.tolerance.ok(float(got), float(exp)):
+            yield path, exp, got
+    elif exp != got:
+        yield path, exp, got
+
+
+def compare(
+    case: Case, expected: list[dict[str, Any]], got: list[dict[str, Any]]
+) -> list[Difference]:
+    """Differences per output key: the first differing field of the first differing message, and
+    a count mismatch. Keys are compared separately so that one core's outputs are judged in the
+    order they were published on each key (as a subscriber sees them)."""
+    diffs: list[Difference] = []
+    keys = sorted({r["key"] for r in expected} | {r["key"] for r in got})
+    for key in keys:
+        e = [r for r in expected if r["key"] == key]
+        g = [r for r in got if r["key"] == key]
+        for i, (a, b) in enumerate(zip(e, g, strict=False)):
+            row_a = {"t": a["t"], "shutdown": a["shutdown"], **a["msg"]}
+            row_b = {"t": b["t"], "shutdown": b["shutdown"], **b["msg"]}
+            first = next(_walk(row_a, row_b, "", case), None)
+            if first is not None:
+                diffs.append(Difference(key, i, a["t"], *first))
+                break
+        if len(e) != len(g):
+            n = min(len(e), len(g))
+            t = (e if len(e) > n else g)[n]["t"]
+            diffs.append(Difference(key, n, t, "count", len(e), len(g)))
+    return diffs
+
+
+# -- what makes each replay meaningful ----------------------------------------------------------
+
+
+def _need(cond: bool, what: str) -> list[str]:
+    return [] if cond else [what]
+
+
+def _vehicle(r: Replayed) -> list[str]:
+    st = r.of("vehicle/state")
+    events = [m.kind for m in r.of("vehicle/event")]
+    s_max = max(m.s_m for m in st)
+    return (
+        _need(bool(r.obstacles_s) and s_max > max(r.obstacles_s) + 10.0, "every obstacle passed")
+        + _need("obstacle_hit" in events, "an obstacle hit (the participant's hands off)")
+        + _need("started" in events, "a started event")
+        + _need(max(m.u_mps for m in st) > 15.0, "the vehicle above 15 m/s")
+        + _need(max(abs(m.road_wheel_angle_rad) for m in st) > 0.02, "the wheels steered")
+        + _need(_decelerated(st), "the safe stop (plan stale): a deceleration of 1 m/s or more")
+    )
+
+
+def _decelerated(st: list[Any]) -> bool:
+    """The speed fell by 1 m/s or more somewhere (the safe stop while the plan is stale)."""
+    top = 0.0
+    for m in st:
+        top = max(top, m.u_mps)
+        if top - m.u_mps > 1.0:
+            return True
+    return False
+
+
+def _wheel_gateway(r: Replayed) -> list[str]:
+    st = r.of("wheel/state")
+    return (
+        _need(any(m.engaged for m in st), "the motor engaged")
+        + _need(any(m.watchdog_tripped for m in st), "the watchdog tripped (no command)")
+        + _need(_reengaged([m.engaged for m in st]), "engaged again after the watchdog")
+        + _need(max(abs(m.tau_ff_applied_nm) for m in st) > 0.1, "feed-forward torque applied")
+        + _need(max(abs(m.tau_h_nm) for m in st) > 0.3, "the participant's torque on the wheel")
+        + _need(any(m.paddle_left or m.paddle_right for m in st), "a paddle pressed")
+    )
+
+
+def _reengaged(seen: list[bool]) -> bool:
+    """True, then False, then True again."""
+    first = seen.index(True) if True in seen else len(seen)
+    off = seen.index(False, first) if False in seen[first:] else len(seen)
+    return True in seen[off:]
+
+
+def _arbiter(r: Replayed) -> list[str]:
+    cmd = r.of("wheel/command")
+    out = r.of("arbiter/output")
+    shared = [o for c, o in zip(cmd, out, strict=True) if c.engage and o.beta < 0.9]
+    flags = {f for o in out for f in o.flags}
+    return (
+        _need(len(shared) > 50, "shared control engaged with beta < 0.9 (adaptive, Eq. 3.2)")
+        + _need(max(o.beta for o in out) == 1.0, "beta = 1 at some point")
+        + _need(max(abs(o.tau_a_nm) for o in out) > 0.2, "autonomy torque")
+        + _need(sum(o.plan_ok for o in out) > 0.7 * len(out), "a plan in force most of the time")
+        + _need(
+            {"wheel-disengaged", "plan-stale", "workload-unknown"} <= flags,
+            "the wheel's drop-out, a stale plan, an unknown workload",
+        )
+        + _need(_reengaged([c.engage for c in cmd]), "engagement requested again after a fault")
+    )
+
+
+def _beta_range(r: Replayed, mode: str) -> list[str]:
+    """beta of the mode: 1 without consolidation, below 0.9 at some point otherwise."""
+    out = r.of("arbiter/output")
+    betas = [o.beta for o in out if o.consolidation == mode]
+    if len(betas) != len(out):
+        return [f"every output in mode {mode}"]
+    if mode == "none":
+        return _need(all(b == 1.0 for b in betas), "beta = 1 throughout")
+    return _need(min(betas) < 0.9, "beta below 0.9 at some point")
+
+
+def _modified(r: Replayed) -> list[str]:
+    out = r.of("arbiter/output")
+    live = [o for o in out if o.workload_ok and o.e is not None]
+    return (
+        _beta_range(r, "modified")
+        + _need(any("workload-unknown" in o.flags for o in out), "the estimator calibrating")
+        + _need(len(live) > 100, "a second of live estimates")
+        + _need(any(o.e < 0.9 for o in live), "the eyes off the road (e < 0.9)")
+    )
+
+
+def _speed_limit(r: Replayed) -> list[str]:
+    lim = r.of("autonomy/speed_limit")
+    live = [m.speed_max_mps for m in lim if not m.fallback]
+    return _need(len(live) > 100, "the adaptive speed limit in force") + _need(
+        bool(live) and max(live) - min(live) > 2.0, "the speed limit responding to the torque"
+    )
+
+
+def _plan_gap(r: Replayed, min_gap_s: float) -> bool:
+    """No plan for `min_gap_s` at some point after the first (no vehicle state)."""
+    t = [p.t_s for p in r.outputs if p.key == "autonomy/plan"]
+    return any(b - a >= min_gap_s for a, b in pairwise(t))
+
+
+def _autonomy_geometric(r: Replayed) -> list[str]:
+    plans = r.of("autonomy/plan")
+    return (
+        _speed_limit(r)
+        + _need(sum(p.status == "ok" for p in plans) > 100, "more than 100 geometric plans")
+        + _need(_plan_gap(r, 0.3), "no plan while the vehicle state is stale")
+    )
+
+
+def _autonomy_nmpc(r: Replayed) -> list[str]:
+    plans = r.of("autonomy/plan")
+    ok = [p for p in plans if p.status == "ok" and "ipopt" in p.solver]
+    return (
+        _speed_limit(r)
+        + _need(len(ok) > 50, "more than 50 IPOPT plans")
+        + _need(all(p.iterations > 0 for p in ok), "the solver iterated")
+    )
+
+
+def _torque(r: Replayed, floor: float) -> list[str]:
+    tq = r.of("driver/torque")
+    return _need(max(abs(m.tau_h_nm) for m in tq) > floor, f"|tau_h| above {floor} Nm")
+
+
+def _hands_off(r: Replayed) -> list[str]:
+    tq = r.of("driver/torque")
+    return _need(
+        len(tq) > 90 * r.duration_s and all(m.tau_h_nm == 0.0 and not m.hands_on for m in tq),
+        "hands off throughout, at 100 Hz",
+    )
+
+
+def _participant(r: Replayed) -> list[str]:
+    gaze = r.of("eyes/gaze")
+    return (
+        _torque(r, 0.3)
+        + _need(len(gaze) > 25 * r.duration_s, "eye-tracker samples at 30 Hz")
+        + _need(len(r.of("surveillance/response")) >= 3, "at least three answers")
+        + _need(any(m.pedal > 0 for m in r.of("driver/torque")), "the pedal pressed")
+    )
+
+
+def _workload_known(r: Replayed) -> list[str]:
+    est = r.of("workload/estimate")
+    return _need(
+        len(est) > 9 * r.duration_s and all(e.state == "ok" and e.w == 65.0 for e in est),
+        "w = 65 at 10 Hz",
+    )
+
+
+def _workload_estimator(r: Replayed) -> list[str]:
+    states = [e.state for e in r.of("workload/estimate")]
+    return (
+        _need("calibrating" in states, "the pupil baseline measured")
+        + _need("no-eye-data" in states, "the gaze stream lost (the participant frozen)")
+        + _need(states.count("ok") >= 20, "at least 2 s of live estimates")
+    )
+
+
+def _surveillance(r: Replayed) -> list[str]:
+    out = r.of("surveillance/outcome")
+    return (
+        _need(any(o.answer is not None and o.correct for o in out), "a correct answer scored")
+        + _need(any(o.answer is not None and not o.correct for o in out), "a wrong answer")
+        + _need(any(o.timed_out for o in out), "a set timed out")
+        + _need({o.urgency for o in out} >= {"high", "low"}, "both paces of the schedule")
+        + _need(len(r.of("surveillance/screen")) >= 5, "at least five sets shown")
+    )
+
+
+def _idle(r: Replayed) -> list[str]:
+    sets = r.of("surveillance/set")
+    return _need(
+        len(sets) >= r.duration_s - 2 and all(m.phase == "idle" for m in sets),
+        "the idle screen re-sent once a second",
+    ) + _need(not r.of("surveillance/outcome"), "nothing scored")
+
+
+def _paddle_answers(r: Replayed) -> list[str]:
+    out = r.of("surveillance/outcome")
+    paddle = [o for o in out if o.answer_input == "paddle"]
+    return _need(
+        len(paddle) >= 2 and any(o.correct for o in paddle), "answers on the paddles scored"
+    )
+
+
+CASES: tuple[Case, ...] = (
+    Case("vehicle", "vehicle", "services.vehicle.core", _vehicle),
+    Case(
+        "wheel_gateway",
+        "wheel_gateway",
+        "services.wheel_gateway.core",
+        _wheel_gateway,
+        delegates=("services.wheel_gateway.envelope",),
+    ),
+    Case(
+        "arbiter",
+        "arbiter",
+        "services.arbiter.core",
+        _arbiter,
+        delegates=("services.arbiter.consolidation",),
+    ),
+    # the other consolidation modes on the same inputs (the trial ran adaptive)
+    # Eq. 3.4 needs the eyes: its workload is the live estimator's, replayed on the recorded gaze
+    Case(
+        "arbiter-modified",
+        "arbiter",
+        "services.arbiter.core",
+        _modified,
+        overrides={"consolidation": "modified"},
+        delegates=("services.arbiter.consolidation",),
+        upstream={"workload/estimate": "workload-estimator"},
+    ),
+    Case(
+        "arbiter-torque-adaptive",
+        "arbiter",
+        "services.arbiter.core",
+        lambda r: _beta_range(r, "torque-adaptive"),
+        overrides={"consolidation": "torque-adaptive"},
+        delegates=("services.arbiter.consolidation",),
+    ),
+    Case(
+        "arbiter-none",
+        "arbiter",
+        "services.arbiter.core",
+        lambda r: _beta_range(r, "none"),
+        overrides={"consolidation": "none"},
+        delegates=("services.arbiter.consolidation",),
+    ),
+    Case(
+        "autonomy-geometric",
+        "autonomy",
+        "services.autonomy.core",
+        _autonomy_geometric,
+        overrides={"autonomy": "geometric"},
+        ignored=("solve_time_ms",),
+    ),
+    Case(
+        "autonomy-nmpc",
+        "autonomy",
+        "services.autonomy.core",
+        _autonomy_nmpc,
+        overrides={"autonomy": "nmpc"},
+        # an interior-point solve: looser than the closed-form cores
+        tolerance=Tolerance(rel=1e-5, abs=1e-7),
+        ignored=("solve_time_ms",),
+        # IPOPT's wall-clock budget lifted: with it a solve's outcome (and whether a failed warm
+        # start is retried cold) depends on the machine's load, not only on the inputs
+        settings=NMPC_DETERMINISTIC,
+    ),
+    Case(
+        "driver-preview",
+        "driver",
+        "services.driver.core",
+        lambda r: _torque(r, 0.3),
+        overrides={"driver": "preview"},
+    ),
+    Case(
+        "driver-hands-off",
+        "driver",
+        "services.driver.core",
+        _hands_off,
+        overrides={"driver": "hands-off"},
+    ),
+    Case(
+        "participant",
+        "participant",
+        "services.participant.core",
+        _participant,
+        overrides={"driver": "model"},
+    ),
+    Case(
+        "workload-known",
+        "workload",
+        "services.workload.known",
+        _workload_known,
+        overrides={"workload": "known:65"},
+    ),
+    Case(
+        "workload-estimator",
+        "workload",
+        "services.workload.core",
+        _workload_estimator,
+        overrides={"workload": "estimator"},
+        delegates=("services.workload.estimator",),
+    ),
+    Case("surveillance", "surveillance", "services.surveillance.core", _surveillance),
+    # the task off (urgency none): the idle screen's heartbeat
+    Case(
+        "surveillance-idle",
+        "surveillance",
+        "services.surveillance.core",
+        _idle,
+        overrides={"urgency": "none", "pace_schedule": []},
+    ),
+    # answers from the wheel's paddles alone (the simulated participant also sends each answer as
+    # a message, and the task keeps the first of the two)
+    Case(
+        "surveillance-paddles",
+        "surveillance",
+        "services.surveillance.core",
+        _paddle_answers,
+        without=("surveillance/response",),
+    ),
+)
+
+
+def case(name: str) -> Case:
+    for c in CASES:
+        if c.name == name:
+            return c
+    raise KeyError(f"no replay case {name!r}; known: {[c.name for c in CASES]}")
+
+
+def input_keys() -> tuple[str, ...]:
+    """Every key some case's core reads: what the committed log keeps of the recorded trial."""
+    log_cfg = RECORD_CONFIG
+    keys: set[str] = set()
+    for c in CASES:
+        cfg = log_cfg.model_copy(update={**c.overrides, "mode": "inprocess"})
+        keys |= set(build_core(c.process, cfg).inputs)
+    return tuple(sorted(keys))
