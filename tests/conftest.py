@@ -7,6 +7,9 @@ import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
 
+# the time per test file, printed at the end and written to var/test-durations.txt
+pytest_plugins = ("durations_report",)
+
 
 @pytest.fixture
 def router():
