@@ -16,7 +16,7 @@ TYPED := masc schemas services world analysis
 CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)
 ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
 
-.PHONY: setup repair demo test lint format typecheck pytest browser-deps clean bench refs
+.PHONY: setup repair demo test lint format typecheck pytest coverage browser-deps clean bench refs
 
 setup: $(STAMP) $(MODEL)
 
@@ -78,8 +78,15 @@ format: setup
 typecheck: setup
 	$(VENV)/bin/mypy $(TYPED)
 
+# Every test, with line coverage of what runs in the test process (pyproject.toml
+# [tool.coverage]); then the floors of the cores and the envelope (docs/testing.md).
 pytest: setup browser-deps
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --cov --cov-report=
+	$(PY) tests/check_coverage.py
+
+# The floors again, on the coverage data of the last `make pytest` (var/.coverage).
+coverage:
+	$(PY) tests/check_coverage.py
 
 test: lint typecheck pytest
 
