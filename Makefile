@@ -16,7 +16,8 @@ TYPED := masc schemas services world analysis
 CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)
 ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
 
-.PHONY: setup repair demo test lint format typecheck pytest coverage browser-deps clean bench refs
+.PHONY: setup repair demo test lint format typecheck pytest coverage browser-deps clean bench refs \
+	mutants
 
 setup: $(STAMP) $(MODEL)
 
@@ -94,6 +95,11 @@ test: lint typecheck pytest
 # log if it is missing: one real-time trial); `make refs ARGS=--record` records it again.
 refs: setup
 	$(PY) tests/replay/refs.py $(ARGS)
+
+# Mutation check of the replay tests (docs/testing.md): one-line mutants of every replayed core,
+# each replayed against the references; `make mutants ARGS="--module services.arbiter.core"`.
+mutants: setup
+	$(PY) tests/replay/mutate.py $(ARGS)
 
 bench: setup
 	$(VENV)/bin/masc bench all
