@@ -4,6 +4,9 @@
 # The eye sub-model's parameters live in config/workload.yaml, section `eyes`.
 
 driver:
+  # --- the start of a trial (spec section 1: the pedal is pressed once to start) ---
+  # Told to start, the participant presses the pedal after about a second (assumed).
+  pedal_delay_s: 1.0
   # --- perception of the driving display ---
   # Visual-motor latency of a driver's steering response: effective time delay of the crossover
   # model 0.1-0.3 s (McRuer & Jex 1967, IEEE Trans HFE 8:231; McRuer et al. 1977, Hum Factors
@@ -145,8 +148,8 @@ surveillance:
   # Time on the surveillance screen needed to judge a 2x2 image set: a few fixations of ~0.3 s
   # (Rayner 2009, Q J Exp Psychol 62:1457) per image, more at higher difficulty (smaller, less
   # contrasted threat among more clutter; Wolfe 1998 search slopes). Log-normal across sets.
-  inspect_base_s: 0.55
-  inspect_difficulty_s: 0.9
+  inspect_base_s: 0.35
+  inspect_difficulty_s: 0.5
   inspect_load_gain: 0.35              # slower search under load (assumed)
   inspect_log_sd: 0.3
   # Choosing and pressing the paddle after the decision: ~0.2-0.3 s (choice reaction motor
@@ -155,12 +158,12 @@ surveillance:
   press_hold_s: 0.15
   # Speed-accuracy trade-off (Wickelgren 1977, Acta Psychol 41:67): d'(t) = d'max (1 - exp(-(t -
   # t0)/tau)) for inspection time t > t0; d'max falls from easy to hard stimuli (assumed ends).
-  dprime_easy: 3.5
-  dprime_hard: 1.2
+  dprime_easy: 6.0
+  dprime_hard: 3.5
   sat_intercept_s: 0.15
-  sat_tau_s: 0.35
+  sat_tau_s: 0.25
   criterion: 0.0                       # unbiased observer (assumed)
-  lapse_rate: 0.02                     # occasional wrong paddle (assumed)
+  lapse_rate: 0.01                     # occasional wrong paddle (assumed)
   # The answer window is learnt from experience: prior before any set timed out, then the observed
   # window; forgotten towards the prior when no set times out (assumed).
   window_prior_s: 4.0
@@ -187,23 +190,19 @@ surveys:
   # individual bias + noise, clipped to 0..100. Quantities (means over the trial): load (0..1),
   # time pressure (0..1), torque |tau_h| (Nm), lane error (m), surveillance misses (fraction of the
   # sets it saw), obstacles hit (count), disagreement (Nm of torque against the wheel's motion).
-  tlx_step: 5
   tlx_noise_sd: 7.0                    # within-person rating noise (assumed)
-  mental: {base: 10.0, load: 80.0, time_pressure: 20.0}
-  physical: {base: 5.0, torque_nm: 25.0, disagreement_nm: 20.0}
-  temporal: {base: 10.0, time_pressure: 70.0, load: 15.0}
-  performance: {base: 10.0, lane_error_m: 35.0, miss_fraction: 50.0, obstacles_hit: 15.0}
-  effort: {base: 10.0, load: 60.0, torque_nm: 15.0}
-  frustration: {base: 5.0, disagreement_nm: 40.0, miss_fraction: 30.0, obstacles_hit: 15.0}
-  # Uni-dimensional workload scale, 0 (very low) .. 10 (very high), integer (the dissertation's
-  # Experiment 1 scale; range chosen here): raw TLX / 10 with its own noise.
-  workload_scale_max: 10
-  workload_noise_sd: 0.7
-  # Uni-dimensional trust scale, 1 (no trust) .. 7 (complete trust), integer (Jian et al. 2000
-  # item scale; Muir & Moray 1996): base + individual propensity - gains * experienced
-  # disagreement, lane error and obstacles hit, + noise.
-  trust_min: 1
-  trust_max: 7
+  mental: {base: 5.0, load: 35.0, time_pressure: 10.0}
+  physical: {base: 3.0, torque_nm: 10.0, disagreement_nm: 8.0}
+  temporal: {base: 5.0, time_pressure: 30.0, load: 8.0}
+  performance: {base: 5.0, lane_error_m: 15.0, miss_fraction: 40.0, obstacles_hit: 15.0}
+  effort: {base: 5.0, load: 30.0, torque_nm: 8.0}
+  frustration: {base: 3.0, disagreement_nm: 15.0, miss_fraction: 25.0, obstacles_hit: 15.0}
+  # Ranges and steps of every scale are the survey definitions a person answers too
+  # (schemas/survey.py): TLX 0..100 in 5s, workload 0..20, trust 1..7.
+  # Uni-dimensional workload scale: raw TLX / 100 * 20 with its own noise, on the scale's steps.
+  workload_noise_sd: 1.4
+  # Uni-dimensional trust scale (Muir & Moray 1996): base + individual propensity - gains *
+  # experienced disagreement, lane error and obstacles hit, + noise.
   trust_base: 5.5
   trust_disagreement_per_nm: -2.5
   trust_lane_error_per_m: -1.2
@@ -224,6 +223,9 @@ populations:
     off_road_scale: {mean: 1.0, sd: 0.15, min: 0.6, max: 1.5}
     tlx_bias: {mean: 0.0, sd: 8.0, min: -25.0, max: 25.0}
     trust_propensity: {mean: 0.0, sd: 0.6, min: -2.0, max: 2.0}
+    # the reference studies recruited students and staff (assumed: young adults)
+    age_years: {mean: 24.0, sd: 4.0, min: 18.0, max: 40.0}
+    driving_years: {mean: 6.0, sd: 3.0, min: 1.0, max: 20.0}
     eyes: {}
   # Novices: slower, noisier steering and longer glances away (Mourant & Rockwell 1972, Hum
   # Factors 14:325; Chapman & Underwood 1998); assumed magnitudes.
@@ -237,6 +239,8 @@ populations:
     off_road_scale: {mean: 1.2, sd: 0.2, min: 0.7, max: 1.8}
     tlx_bias: {mean: 5.0, sd: 9.0, min: -25.0, max: 30.0}
     trust_propensity: {mean: 0.2, sd: 0.7, min: -2.0, max: 2.0}
+    age_years: {mean: 19.0, sd: 1.5, min: 17.0, max: 25.0}
+    driving_years: {mean: 1.0, sd: 0.5, min: 0.0, max: 2.0}
     eyes: {}
   # Older drivers (65+): slower processing and search (Salthouse 1996, Psychol Rev 103:403),
   # shorter tolerated glances away, smaller pupils and TEPR (Winn et al. 1994; Piquado et al. 2010,
@@ -251,6 +255,8 @@ populations:
     off_road_scale: {mean: 0.85, sd: 0.12, min: 0.5, max: 1.3}
     tlx_bias: {mean: 0.0, sd: 9.0, min: -25.0, max: 25.0}
     trust_propensity: {mean: 0.4, sd: 0.6, min: -2.0, max: 2.0}
+    age_years: {mean: 71.0, sd: 4.0, min: 65.0, max: 85.0}
+    driving_years: {mean: 45.0, sd: 8.0, min: 20.0, max: 65.0}
     eyes:
       baseline_pupil_mm: {mean: 3.3, sd: 0.6, min: 2.0, max: 6.0}
       tepr_gain_mm: {mean: 0.3, sd: 0.1, min: 0.03, max: 0.8}

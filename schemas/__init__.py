@@ -4,13 +4,25 @@ from .arbiter import ArbiterOutput, Consolidation
 from .autonomy import AutonomyPlan, SpeedLimit, SpeedMode
 from .base import MAX_PAYLOAD_BYTES, Header, Message, unstamped
 from .codec import Rejected, SeqCheck, decode, encode, json_schema
+from .display import DisplayStatus
 from .surveillance import (
     SurveillanceOutcome,
     SurveillanceResponse,
     SurveillanceScreen,
     SurveillanceSet,
 )
-from .system import ClockTick, ProcessInfo, ProcessStates, ServiceStatus, StepAck, TrialControl
+from .system import (
+    AttemptInfo,
+    ClockTick,
+    EmergencyStop,
+    Heartbeat,
+    ProcessInfo,
+    ProcessStates,
+    RecorderReport,
+    ServiceStatus,
+    StepAck,
+    TrialControl,
+)
 from .topics import TOPICS, TopicSpec, topic
 from .trial import TrialConfig
 from .vehicle import VehicleEvent, VehicleState
@@ -21,15 +33,20 @@ __all__ = [
     "MAX_PAYLOAD_BYTES",
     "TOPICS",
     "ArbiterOutput",
+    "AttemptInfo",
     "AutonomyPlan",
     "ClockTick",
     "Consolidation",
+    "DisplayStatus",
+    "EmergencyStop",
     "GazeSample",
     "Header",
+    "Heartbeat",
     "HumanTorque",
     "Message",
     "ProcessInfo",
     "ProcessStates",
+    "RecorderReport",
     "Rejected",
     "SeqCheck",
     "ServiceStatus",

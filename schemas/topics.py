@@ -12,13 +12,24 @@ from dataclasses import dataclass
 from .arbiter import ArbiterOutput
 from .autonomy import AutonomyPlan, SpeedLimit
 from .base import Message
+from .display import DisplayStatus
 from .surveillance import (
     SurveillanceOutcome,
     SurveillanceResponse,
     SurveillanceScreen,
     SurveillanceSet,
 )
-from .system import ClockTick, ProcessStates, ServiceStatus, StepAck, TrialControl
+from .survey import ParticipantReport
+from .system import (
+    ClockTick,
+    EmergencyStop,
+    Heartbeat,
+    ProcessStates,
+    RecorderReport,
+    ServiceStatus,
+    StepAck,
+    TrialControl,
+)
 from .vehicle import VehicleEvent, VehicleState
 from .wheel import HumanTorque, WheelCommand, WheelState
 from .workload import EyeTrackerStatus, GazeSample, WorkloadEstimate
@@ -32,6 +43,9 @@ class TopicSpec:
     logged: bool
     publishers: tuple[str, ...]  # services allowed to publish; "*" = any
     deadline_s: float | None = None  # input considered stale after this; default 10 periods
+    #: a message for every trial (the emergency stop, process states): every inbox takes it
+    #: whatever trial it is about
+    any_trial: bool = False
 
     @property
     def period_s(self) -> float:
@@ -55,7 +69,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("vehicle/event", VehicleEvent, 0.0, True, ("vehicle",)),
         _T("wheel/state", WheelState, 100.0, True, ("wheel_gateway",), deadline_s=0.05),
         _T("wheel/command", WheelCommand, 100.0, True, ("arbiter",), deadline_s=0.05),
-        _T("driver/torque", HumanTorque, 100.0, True, ("driver",), deadline_s=0.05),
+        _T("driver/torque", HumanTorque, 100.0, True, ("driver", "display"), deadline_s=0.05),
         _T("arbiter/output", ArbiterOutput, 100.0, True, ("arbiter",)),
         _T("autonomy/plan", AutonomyPlan, 10.0, True, ("autonomy",), deadline_s=3.0),
         _T("autonomy/speed_limit", SpeedLimit, 10.0, True, ("autonomy",)),
@@ -66,11 +80,23 @@ TOPICS: dict[str, TopicSpec] = {
         _T("surveillance/screen", SurveillanceScreen, 0.0, True, ("surveillance",)),
         _T("surveillance/response", SurveillanceResponse, 0.0, True, ("*",)),
         _T("surveillance/outcome", SurveillanceOutcome, 0.0, True, ("surveillance",)),
+        _T("display/status", DisplayStatus, 1.0, True, ("display",)),
         _T("sim/clock", ClockTick, 0.0, False, ("clock",)),
         _T("sim/ack", StepAck, 0.0, False, ("*",)),
-        _T("system/processes", ProcessStates, 1.0, True, ("launcher",)),
+        _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner"), any_trial=True),
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
+        _T("system/heartbeat", Heartbeat, 5.0, False, ("*",), deadline_s=1.0, any_trial=True),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
+        _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
+        _T(
+            "system/estop",
+            EmergencyStop,
+            0.0,
+            True,
+            ("experimenter_api", "runner", "launcher", "estop"),
+            any_trial=True,
+        ),
+        _T("participant/report", ParticipantReport, 0.0, False, ("driver",)),
     ]
 }
 

@@ -4,8 +4,12 @@ masc bench plant     plant speed vs real time (1 kHz internal step, one core)
 masc bench trial     one in-process trial, speed vs real time
 masc bench bus       client -> router -> client round trip at 100 Hz, p50/p99/max
 masc bench arbiter   arbiter loop period jitter at 100 Hz, as a real process shell on the bus
+masc bench beta      beta's torque input raw vs low-passed: step response, chatter above 2 Hz
 masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
+masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
+masc bench estop     emergency stop -> wheel torque at exactly zero
+masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
 masc bench all       plant, trial, bus, arbiter
 """
 
@@ -161,6 +165,126 @@ def bench_arbiter(seconds: float = 10.0) -> dict:
     }
 
 
+def bench_next_trial(attempts: int = 5, seconds: float = 4.0) -> dict:
+    """Back-to-back attempts on a running all-in-one deployment (long-lived services, the
+    recorder), as a session runs them: per attempt, from the runner's prepare (the
+    experimenter's click) to every core ready, to the trial epoch, to the first vehicle state in
+    the log, and from the end of one attempt to the recorder's report."""
+    from masc.lab.processes import PROCESSES
+    from masc.lab.realtime import RealtimeExecutor
+    from masc.runtime.bus import Bus, free_port, open_session
+    from masc.runtime.launcher import Launcher, load_profile
+    from masc.runtime.mcaplog import read_log
+    from schemas import AttemptInfo, TrialConfig
+
+    prof = load_profile("all-in-one")
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        launcher = Launcher(prof, PROCESSES, None, out, "realtime", free_port(),
+                            {"recorder": ["--data", str(out)]})  # fmt: skip
+        launcher.start()
+        ready, first_state, report = [], [], []
+        try:
+            with open_session(launcher.bus_args) as session:
+                bus = Bus(session, "runner", "")
+                ex = RealtimeExecutor(bus, prof, PROCESSES, out, supervisor=launcher,
+                                      ready_timeout_s=120.0)  # fmt: skip
+                for k in range(attempts + 1):  # the first one waits for the processes to start
+                    cfg = TrialConfig(trial_id=f"bench-{k}", driver="preview",
+                                      autonomy="geometric", max_time_s=seconds)  # fmt: skip
+                    res = ex.run(cfg, AttemptInfo(log_dir=f"bench-{k}"))
+                    if k == 0:
+                        continue
+                    tm = res.times
+                    t_log = next(
+                        t for key, _m, t in read_log(out / f"bench-{k}" / "trial.mcap",
+                                                     ["vehicle/state"])
+                    )  # fmt: skip
+                    ready.append(tm["ready"] - tm["prepare"])
+                    first_state.append(tm["start"] + t_log / 1e9 - tm["prepare"])
+                    report.append(tm["report"] - tm["end"])
+                bus.close()
+        finally:
+            launcher.stop()
+    return {
+        "next_trial_ready_s_median": round(float(np.median(ready)), 3),
+        "next_trial_first_state_s_median": round(float(np.median(first_state)), 3),
+        "next_trial_first_state_s_max": round(float(np.max(first_state)), 3),
+        "attempt_end_to_report_s_median": round(float(np.median(report)), 3),
+        "attempts": attempts,
+    }
+
+
+def bench_estop(repeats: int = 5) -> dict:
+    """The emergency stop during running attempts on the all-in-one deployment: from its publish
+    (as `masc estop` or the experimenter service sends it) to the first wheel state that shows
+    the torque at exactly zero, against the watchdog budget (wheel/command's deadline)."""
+    from masc.lab.estop import publish
+    from masc.lab.processes import PROCESSES
+    from masc.lab.realtime import AttemptControl, RealtimeExecutor
+    from masc.runtime.bus import Bus, free_port, open_session
+    from masc.runtime.launcher import Launcher, load_profile
+    from schemas import TOPICS, AttemptInfo, TrialConfig, WheelState
+
+    prof = load_profile("all-in-one")
+    lat: list[float] = []
+    with tempfile.TemporaryDirectory() as d:
+        out = Path(d)
+        launcher = Launcher(prof, PROCESSES, None, out, "realtime", free_port(),
+                            {"recorder": ["--data", str(out)]})  # fmt: skip
+        launcher.start()
+        try:
+            with open_session(launcher.bus_args) as session:
+                ex = RealtimeExecutor(Bus(session, "runner", ""), prof, PROCESSES, out,
+                                      supervisor=None, ready_timeout_s=120.0)  # fmt: skip
+                stop_bus = Bus(session, "estop", "")
+                wheel = stop_bus.inbox(("wheel/state",), any_trial=True)
+                for k in range(repeats):
+                    ctl = AttemptControl()
+                    cfg = TrialConfig(trial_id=f"estop-{k}", driver="preview",
+                                      autonomy="geometric", max_time_s=60.0)  # fmt: skip
+                    th = threading.Thread(
+                        target=ex.run, args=(cfg, AttemptInfo(log_dir=f"estop-{k}"), ctl)
+                    )
+                    th.start()
+                    # wait until the motor is engaged and pushing
+                    deadline = time.monotonic() + 120.0
+                    pushing = False
+                    while not pushing and time.monotonic() < deadline:
+                        for r in wheel.poll():
+                            m = r.msg
+                            if isinstance(m, WheelState) and m.header.trial_id == cfg.trial_id:
+                                pushing = m.engaged and abs(m.tau_ff_applied_nm) > 0.02
+                        time.sleep(0.005)
+                    time.sleep(2.0)
+                    wheel.poll()
+                    t_pub = time.monotonic_ns()
+                    publish(stop_bus, True, "benchmark")
+                    zero = None
+                    while zero is None and time.monotonic_ns() - t_pub < 2e9:
+                        for r in wheel.poll():
+                            m = r.msg
+                            if isinstance(m, WheelState) and m.estop and m.tau_ff_applied_nm == 0:
+                                zero = r.t_recv_mono_ns
+                                break
+                        time.sleep(0.001)
+                    if zero is not None:
+                        lat.append((zero - t_pub) / 1e6)
+                    publish(stop_bus, False)
+                    ctl.request("stop", "benchmark")
+                    th.join(60)
+                stop_bus.close()
+        finally:
+            launcher.stop()
+    budget = TOPICS["wheel/command"].deadline_s or 0.0
+    return {
+        "estop_to_zero_torque_ms_median": round(float(np.median(lat)), 2) if lat else None,
+        "estop_to_zero_torque_ms_max": round(float(np.max(lat)), 2) if lat else None,
+        "estop_watchdog_budget_ms": round(budget * 1000.0, 1),
+        "estop_stops_measured": len(lat),
+    }
+
+
 def run_bench(name: str, a) -> dict:
     if name == "plant":
         from services.vehicle.bench import bench_plant
@@ -172,6 +296,10 @@ def run_bench(name: str, a) -> dict:
         return bench_bus()
     if name == "arbiter":
         return bench_arbiter()
+    if name == "beta":
+        from masc.lab.beta_bench import bench_beta
+
+        return bench_beta()
     if name == "nmpc":
         from services.autonomy.nmpc_bench import bench_nmpc
 
@@ -179,7 +307,15 @@ def run_bench(name: str, a) -> dict:
     if name == "workload":
         from masc.lab.workload_cli import bench
 
-        return bench(json=False)
+        return bench()
+    if name == "next-trial":
+        return bench_next_trial()
+    if name == "estop":
+        return bench_estop()
+    if name == "display":
+        from services.display.bench import bench_display
+
+        return bench_display()
     if name == "all":
         out: dict = {}
         for n in ("plant", "trial", "bus", "arbiter"):

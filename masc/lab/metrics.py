@@ -67,12 +67,36 @@ METRIC_KEYS = (
     "faults",
 )
 
+#: Measures also computed per urgency level of a trial with a pace schedule (Experiment 2: the
+#: two halves of the track), as ``<key>_urgency_high`` and ``<key>_urgency_low``.
+PART_METRIC_KEYS = (
+    "lane_keeping_error_m",
+    "lane_keeping_torque_nm",
+    "emergency_deviation_m",
+    "obstacle_avoidance_torque_nm",
+    "mission_duration_s",
+    "obstacles_hit",
+    "detection_accuracy_pct",
+)
+#: The pace levels with per-level measures.
+PART_LEVELS = ("high", "low")
+
+
+def part_metric_keys() -> list[str]:
+    """Columns of the per-urgency measures (trials with a pace schedule)."""
+    return [f"{k}_urgency_{u}" for u in PART_LEVELS for k in PART_METRIC_KEYS]
+
+
 #: Keys of metrics.json that are text, not measures.
 TEXT_KEYS = ("faults",)
 
 #: Arbiter flags that mark a trial as faulted once shared control had been running.
 FAULT_FLAGS = ("plan-stale", "plan-expired", "wheel-stale", "wheel-disengaged",
-               "autonomy-safe-stop", "non-finite")  # fmt: skip
+               "autonomy-safe-stop", "non-finite", "awaiting-resume", "wheel-lost",
+               "torque-sensor-lost", "arbiter-restarted", "estop",
+               "supervisor-lost")  # fmt: skip
+#: workload-unknown counts once the estimate had been ok (its in-trial calibration at the start
+#: of a trial is not a fault); the other flags of the log's system topics, see _system_faults
 
 
 @dataclass(frozen=True)
@@ -194,10 +218,64 @@ def compute_metrics_from_messages(
     obstacles_s: Iterable[float],
     track_length_m: float | None,
     stage: StageDefinition = StageDefinition(),
+    pace_schedule: Sequence[str] = (),
 ) -> dict[str, Any]:
     """Metrics of spec section 6 from ``(key, message, log_time_ns)`` tuples (any order)."""
-    metrics, _trace = metrics_and_trace(messages, obstacles_s, track_length_m, stage)
+    metrics, _trace = metrics_and_trace(messages, obstacles_s, track_length_m, stage, pace_schedule)
     return metrics
+
+
+def _part_levels(s_m: np.ndarray, schedule: Sequence[str], length_m: float) -> np.ndarray:
+    """The pace level of each station: the schedule's parts are equal shares of the track (the
+    surveillance task's rule, services/surveillance)."""
+    n = len(schedule)
+    k = np.clip((s_m / length_m * n).astype(int), 0, n - 1)
+    return np.asarray(schedule, dtype=object)[k]
+
+
+def part_metrics(
+    trace: StageTrace,
+    schedule: Sequence[str],
+    length_m: float,
+    obstacles_s: Sequence[float],
+    hit_obstacles: Iterable[int],
+    outcomes: Iterable[schemas.SurveillanceOutcome],
+) -> dict[str, Any]:
+    """The measures of PART_METRIC_KEYS over the parts of the track at each urgency level of the
+    pace schedule: stage means over the level's samples, the time spent in its parts, the
+    obstacles hit in them and the detection accuracy of its image sets."""
+    out: dict[str, Any] = {}
+    if not schedule or not length_m or trace.s_m.size == 0:
+        return out
+    level = _part_levels(trace.s_m, schedule, length_m)
+    obst = np.asarray(obstacles_s, dtype=float)
+    obst_level = _part_levels(obst, schedule, length_m) if obst.size else np.array([])
+    hits = set(hit_obstacles)
+    scored = list(outcomes)
+    dt = _sample_dt(trace.t_s)
+    for u in PART_LEVELS:
+        if u not in schedule:
+            continue
+        m = level == u
+        lk, av = trace.lane_keeping & m, trace.avoidance & m
+        sets = [o for o in scored if o.urgency == u]
+        right = sum(1 for o in sets if o.correct and not o.timed_out)
+        out.update(
+            {
+                f"lane_keeping_error_m_urgency_{u}": _mean_abs(trace.lateral_error_m[lk]),
+                f"lane_keeping_torque_nm_urgency_{u}": _mean_abs(trace.tau_h_nm[lk]),
+                f"emergency_deviation_m_urgency_{u}": _mean_abs(trace.lateral_error_m[av]),
+                f"obstacle_avoidance_torque_nm_urgency_{u}": _mean_abs(trace.tau_h_nm[av]),
+                f"mission_duration_s_urgency_{u}": float(np.sum(dt[trace.in_trial & m])),
+                f"obstacles_hit_urgency_{u}": sum(
+                    1 for i in hits if i < obst_level.size and obst_level[i] == u
+                ),
+                f"detection_accuracy_pct_urgency_{u}": (
+                    100.0 * right / len(sets) if sets else None
+                ),
+            }
+        )
+    return out
 
 
 def metrics_and_trace(
@@ -205,19 +283,31 @@ def metrics_and_trace(
     obstacles_s: Iterable[float],
     track_length_m: float | None,
     stage: StageDefinition = StageDefinition(),
+    pace_schedule: Sequence[str] = (),
 ) -> tuple[dict[str, Any], StageTrace]:
-    """Metrics and the labelled 100 Hz trace they were computed from (plots shade its stages)."""
+    """Metrics and the labelled 100 Hz trace they were computed from (plots shade its stages);
+    with a pace schedule, also the measures per urgency level (part_metrics)."""
+    obstacles_s = [float(v) for v in obstacles_s]
     states: list[schemas.VehicleState] = []
     wheels: list[schemas.WheelState] = []
     events: list[schemas.VehicleEvent] = []
     outcomes: dict[int, schemas.SurveillanceOutcome] = {}
     faults: set[str] = set()
     engaged_once = False
+    workload_seen = False
+    system = _SystemFaults()
     for key, msg, _log_ns in messages:
+        system.see(key, msg)
         if key == "arbiter/output" and isinstance(msg, schemas.ArbiterOutput):
             engaged_once = engaged_once or (msg.plan_ok and msg.wheel_ok)
+            workload_seen = workload_seen or msg.workload_ok
             if engaged_once:
                 faults.update(f for f in msg.flags if f in FAULT_FLAGS)
+                if workload_seen and "workload-unknown" in msg.flags:
+                    faults.add("workload-unknown")
+        elif key == "autonomy/speed_limit" and isinstance(msg, schemas.SpeedLimit):
+            if engaged_once and msg.fallback and workload_seen:
+                faults.add("speed-limit-fallback")
         elif key == "wheel/state" and isinstance(msg, schemas.WheelState):
             if msg.engaged:
                 engaged_once = True
@@ -234,6 +324,7 @@ def metrics_and_trace(
         elif key == "surveillance/outcome" and isinstance(msg, schemas.SurveillanceOutcome):
             outcomes[msg.set_id] = msg  # one outcome per image set; a re-score replaces it
 
+    faults |= system.faults()
     events.sort(key=lambda ev: ev.header.t_sim_s)
     t_states = sorted(m.header.t_sim_s for m in states)
     started = [ev.header.t_sim_s for ev in events if ev.kind == "started"]
@@ -278,6 +369,13 @@ def metrics_and_trace(
         # trial is flagged for the experimenter
         "faults": ";".join(sorted(faults)),
     }
+    if any(u in PART_LEVELS for u in pace_schedule) and track_length_m:
+        metrics.update(
+            part_metrics(
+                trace, pace_schedule, track_length_m, sorted(obstacles_s),
+                (i for i in hit_idx if i is not None), outcomes.values(),
+            )
+        )  # fmt: skip
     return metrics, trace
 
 
@@ -288,7 +386,48 @@ METRIC_TOPICS = (
     "vehicle/event",
     "surveillance/outcome",
     "arbiter/output",
+    "autonomy/speed_limit",
+    "system/processes",
+    "system/status",
 )
+
+
+class _SystemFaults:
+    """What the system topics of a real-time trial's log say went wrong once the trial ran:
+    a process restarted or found hung (system/processes), sequence gaps or rejected messages in
+    any service's inputs (system/status: counts that grew during the trial)."""
+
+    def __init__(self) -> None:
+        self.restarts: dict[str, tuple[int, int]] = {}  # first seen, last seen
+        self.hangs: dict[str, tuple[int, int]] = {}
+        self.gaps: dict[str, tuple[int, int]] = {}
+        self.rejected: dict[str, tuple[int, int]] = {}
+
+    @staticmethod
+    def _track(d: dict[str, tuple[int, int]], name: str, n: int) -> None:
+        first = d.get(name, (n, n))[0]
+        d[name] = (first, n)
+
+    def see(self, key: str, msg: schemas.Message) -> None:
+        if key == "system/processes" and isinstance(msg, schemas.ProcessStates):
+            for p in msg.processes:
+                self._track(self.restarts, p.name, p.restarts)
+                self._track(self.hangs, p.name, p.hangs)
+        elif key == "system/status" and isinstance(msg, schemas.ServiceStatus):
+            name = msg.process or msg.service
+            self._track(self.gaps, name, sum(msg.seq_gaps.values()))
+            self._track(self.rejected, name, sum(msg.rejected.values()))
+
+    def faults(self) -> set[str]:
+        out: set[str] = set()
+        grew = [n for n, (a, b) in self.restarts.items() if b > a]
+        out.update(f"process-restart:{n}" for n in grew)
+        out.update(f"process-hung:{n}" for n, (a, b) in self.hangs.items() if b > a)
+        if any(b > a for a, b in self.gaps.values()):
+            out.add("seq-gaps")
+        if any(b > a for a, b in self.rejected.values()):
+            out.add("rejected-messages")
+        return out
 
 
 def log_geometry(path: str | os.PathLike[str]) -> tuple[list[float], float | None]:
@@ -328,8 +467,20 @@ def compute_trace(
         if track_length_m is None:
             track_length_m = md_length
     return metrics_and_trace(
-        mcaplog.read_log(path, topics=METRIC_TOPICS), obstacles_s, track_length_m, stage
+        mcaplog.read_log(path, topics=METRIC_TOPICS),
+        obstacles_s,
+        track_length_m,
+        stage,
+        log_pace_schedule(path),
     )
+
+
+def log_pace_schedule(path: str | os.PathLike[str]) -> list[str]:
+    """The trial's pace schedule from its log's ``config`` metadata ([] without one)."""
+    md = mcaplog.read_metadata(path)
+    if "config" not in md:
+        return []
+    return [str(u) for u in json.loads(md["config"]).get("pace_schedule", [])]
 
 
 def write_metrics(metrics: dict[str, Any], path: str | os.PathLike[str]) -> None:
@@ -342,6 +493,7 @@ __all__ = [
     "AVOIDANCE_WINDOW_AFTER_M",
     "AVOIDANCE_WINDOW_BEFORE_M",
     "METRIC_KEYS",
+    "PART_METRIC_KEYS",
     "StageDefinition",
     "StageTrace",
     "build_trace",
@@ -351,5 +503,7 @@ __all__ = [
     "log_geometry",
     "metrics_and_trace",
     "pair_nearest",
+    "part_metric_keys",
+    "part_metrics",
     "write_metrics",
 ]

@@ -35,7 +35,7 @@ from schemas.trial import task_urgency
 STUDIES_DIR = Path(__file__).resolve().parents[2] / "studies"
 
 _ID = re.compile(r"^[A-Za-z0-9_.]{1,32}$")
-_TRACK = re.compile(r"^([1-6]|gen:\d{1,9})$")
+_TRACK = re.compile(r"^([1-6]|gen:\d{1,9}(:\d{3,5})?)$")
 #: TrialConfig fields a study may set; the rest belong to the runner (ids, seeds, run mode).
 SETTABLE = frozenset(TrialConfig.model_fields) - {
     "trial_id",
@@ -44,6 +44,7 @@ SETTABLE = frozenset(TrialConfig.model_fields) - {
     "participant_seed",
     "seed",
     "track",
+    "task_only",
 }
 Survey = Literal["nasa_tlx", "workload_scale", "trust_scale", "jian_trust"]
 
@@ -91,10 +92,28 @@ class Factor(_S):
         return self
 
 
+TrackLength = Annotated[float, Field(ge=200.0, le=20000.0)]
+
+
+def track_of_length(track: str, length_m: float | None) -> str:
+    """`track` made `length_m` long: reference track N becomes its generator seed at that length
+    (the same start, world.track.REFERENCE_SEEDS), gen:SEED[:L] becomes gen:SEED:length."""
+    from world.track import REFERENCE_SEEDS
+
+    if length_m is None:
+        return track
+    seed = track.split(":")[1] if track.startswith("gen:") else str(REFERENCE_SEEDS[int(track)])
+    return f"gen:{seed}:{round(length_m)}"
+
+
 class TrainingTrial(_S):
     label: str
     kind: Literal["drive", "surveillance-only", "combined"] = "drive"
+    #: the longest it runs: a surveillance-only trial's schedule runs over it; a trial that
+    #: drives ends at the end of its track (a cap above the drive)
     max_time_s: Annotated[float, Field(gt=0, le=3600)]
+    #: its track's length (the protocol's duration at the trial's speed), else the study's
+    track_length_m: TrackLength | None = None
     set: dict[str, Any] = {}
 
     @model_validator(mode="after")
@@ -111,6 +130,38 @@ class LatinSpec(_S):
 class RestartRule(_S):
     on_obstacle_hit: bool = True
     max_restarts: Annotated[int, Field(ge=0, le=20)] = 3
+
+
+class SsqSpec(_S):
+    """Simulator-sickness questionnaire (Kennedy et al. 1993) before and after the trials, and its
+    stop rule: the session ends when a total score reaches ``stop_total`` or a nausea, vertigo
+    or dizziness symptom is rated severe (3)."""
+
+    before: bool = True
+    after: bool = True
+    at_breaks: bool = False
+    #: 75 is a choice: in the upper range of scores reported for driving simulators; labs set
+    #: their own ethics-approved value
+    stop_total: Annotated[float, Field(ge=0.0)] = 75.0
+
+
+class SessionSpec(_S):
+    """The steps of a session around the trials (spec section 5: consent and demographics before
+    anything else; the eye tracker's calibration and pupil baseline where the study uses it)."""
+
+    consent: bool = True
+    demographics: bool = True
+    ssq: SsqSpec = SsqSpec()
+    #: wheel set-up: torque-sensor zero and drift check, wheel centred, +-90 deg range, autocentre
+    wheel_setup: bool = True
+    #: eye-tracker calibration and the pupil baseline: "auto" when a trial uses the estimator
+    eye_setup: Literal["auto", "yes", "no"] = "auto"
+    pupil_baseline_recordings: Annotated[int, Field(ge=1, le=5)] = 2
+    pupil_baseline_s: Annotated[float, Field(gt=0.0, le=300.0)] = 30.0
+    #: a break after every N counterbalanced trials (0: no breaks)
+    break_every: Annotated[int, Field(ge=0, le=100)] = 0
+    #: the preset's expected session length, minutes (information for scheduling people)
+    expected_minutes: Annotated[float, Field(gt=0.0, le=600.0)] | None = None
 
 
 def _validated(fields: dict[str, Any]) -> TrialConfig:
@@ -130,10 +181,22 @@ class Study(_S):
     base: dict[str, Any] = {}
     latin_square: LatinSpec
     tracks: Annotated[list[str], Field(min_length=1)]
+    #: every track made this long (track_of_length), else the tracks' own lengths
+    track_length_m: TrackLength | None = None
     track_assignment: Literal["position", "condition"] = "position"
+    #: the side of a biased autonomy's bias by position in the order (position mod the list's
+    #: length; left keeps the sign of bias_m, right flips it): Experiment 1's "left or right".
+    #: With a Williams square every biased condition meets each side equally often.
+    bias_sides: list[Literal["left", "right"]] = []
     surveys: list[Survey] = []
+    #: surveys asked once per half of the track (Experiment 2: the pace changes at half way),
+    #: both halves after the trial, one page each
+    surveys_per_half: list[Survey] = []
+    #: NASA-TLX followed by its 15 pairwise comparisons (the weighted score)
+    tlx_pairwise: bool = False
     training: list[TrainingTrial] = []
     restart: RestartRule = RestartRule()
+    session: SessionSpec = SessionSpec()
     notes: str = ""
 
     @model_validator(mode="after")
@@ -146,7 +209,7 @@ class Study(_S):
         _check_settable(self.base, "base")
         for t in self.tracks:
             if not _TRACK.match(t):
-                raise ValueError(f"track {t!r}: expected 1..6 or gen:SEED")
+                raise ValueError(f"track {t!r}: expected 1..6, gen:SEED or gen:SEED:LENGTH_M")
         combos = self.level_combinations()
         if len(combos) != self.latin_square.size:
             raise ValueError(
@@ -155,6 +218,9 @@ class Study(_S):
         ids = [self.condition_id(c) for c in combos]
         if len(set(ids)) != len(ids):
             raise ValueError(f"duplicate conditions {ids}")
+        both = sorted(set(self.surveys) & set(self.surveys_per_half))
+        if both:
+            raise ValueError(f"surveys {both} are asked per trial and per half: choose one")
         # Every condition and training trial must make a valid TrialConfig.
         for c in combos:
             try:
@@ -165,9 +231,9 @@ class Study(_S):
                     f"condition {self.condition_id(c)!r}: "
                     f"{'.'.join(map(str, e['loc']))}: {e['msg']}"
                 ) from None
-        for tt in self.training:
+        for i, tt in enumerate(self.training):
             try:
-                TrialConfig.model_validate({**self.base, **tt.set, "max_time_s": tt.max_time_s})
+                self.training_config(tt, i)
             except ValidationError as exc:
                 e = exc.errors(include_url=False)[0]
                 raise ValueError(f"training {tt.label!r}: {e['loc']}: {e['msg']}") from None
@@ -223,12 +289,57 @@ class Study(_S):
             track = self.tracks[position % len(self.tracks)]
         else:
             track = self.tracks[self.condition_ids.index(condition) % len(self.tracks)]
-        return self._config_for(combo, track=track, **extra)
+        track = track_of_length(track, self.track_length_m)
+        return self._sided(self._config_for(combo, track=track, **extra), position)
+
+    def _sided(self, cfg: TrialConfig, position: int) -> TrialConfig:
+        """`cfg` with its bias on the side of `position` (bias_sides)."""
+        if not self.bias_sides or cfg.bias_m == 0.0:
+            return cfg
+        side = self.bias_sides[position % len(self.bias_sides)]
+        return cfg.model_copy(update={"bias_m": cfg.bias_m if side == "left" else -cfg.bias_m})
 
     def training_config(self, tt: TrainingTrial, index: int, **extra: Any) -> TrialConfig:
         track = self.tracks[index % len(self.tracks)]
+        track = track_of_length(track, tt.track_length_m or self.track_length_m)
         fields = {**self.base, **tt.set, "max_time_s": tt.max_time_s, "track": track, **extra}
-        return _validated(fields)
+        return self._sided(_validated(fields), index)
+
+    # -- duration -------------------------------------------------------------------------------
+
+    def estimated_minutes(self) -> float:
+        """A session's length for planning people's time: 10 min for consent, demographics and
+        the wheel set-up (+5 with the eye tracker), 1 min per sickness questionnaire, each
+        training trial's length plus 0.5 min, each trial's drive (track length at its speed:
+        12.5, 22.5 or about 15 m/s) plus 0.5 min and its surveys (NASA-TLX 1.5 min with the
+        pairwise comparisons 3, a scale 0.5, the Jian checklist 1.5; per half twice), 3 min per
+        break, and 10 % for restarts."""
+        from world.track import load_track
+
+        ss = self.session
+        cfgs = [self.trial_config(c, i) for i, c in enumerate(self.condition_ids)]
+        est = any(c.workload == "estimator" for c in cfgs)
+        m = 10.0 + (5.0 if ss.eye_setup == "yes" or (ss.eye_setup == "auto" and est) else 0.0)
+        m += float(ss.ssq.before) + float(ss.ssq.after)
+        speed = {"low": 12.5, "high": 22.5}
+
+        def drive_min(c: TrialConfig) -> float:
+            length = load_track(c.track, c.obstacles, c.obstacle_count).length_m
+            return min(c.max_time_s, length / speed.get(c.speed, 15.0) + 10.0) / 60.0
+
+        for i, tt in enumerate(self.training):
+            if tt.kind == "surveillance-only":
+                m += tt.max_time_s / 60.0 + 0.5
+            else:
+                m += drive_min(self.training_config(tt, i)) + 0.5
+        per = {"nasa_tlx": 3.0 if self.tlx_pairwise else 1.5, "jian_trust": 1.5}
+        surveys = sum(per.get(s, 0.5) for s in self.surveys)
+        surveys += 2 * sum(per.get(s, 0.5) for s in self.surveys_per_half)
+        for c in cfgs:
+            m += drive_min(c) + 0.5 + surveys
+        if ss.break_every:
+            m += 3.0 * ((len(cfgs) - 1) // ss.break_every)
+        return 1.1 * m
 
     # -- counterbalancing ---------------------------------------------------------------------
 

@@ -13,16 +13,35 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from masc.runtime.bus import BusArgs
+from masc.runtime.bus import Bus, BusArgs, Inbox
 from masc.runtime.config import REPO_ROOT
+from masc.runtime.heartbeat import HUNG_AFTER_S, SUPERVISOR, Beat, late_after
 from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
 STOP_GRACE_S = 3.0
+_PR_SET_PDEATHSIG = 1
+
+
+def die_with_parent(sig: int = signal.SIGTERM) -> Callable[[], None]:
+    """A `preexec_fn` that has the kernel send `sig` to the child when the thread that started
+    it exits (prctl PR_SET_PDEATHSIG): a supervisor killed with -9 takes its processes with it,
+    the services get SIGTERM and put the wheel torque to zero on their way out. Start children
+    from a long-lived thread (the main thread of a supervisor process, never a web server's
+    worker thread)."""
+    import ctypes
+
+    libc = ctypes.CDLL(None, use_errno=True)
+
+    def pre() -> None:
+        if libc.prctl(_PR_SET_PDEATHSIG, int(sig), 0, 0, 0) != 0:
+            raise OSError(ctypes.get_errno(), "prctl(PR_SET_PDEATHSIG)")
+
+    return pre
 
 
 def with_port(endpoint: str, port: int | None) -> str:
@@ -43,6 +62,10 @@ class Proc:
     state: str = "starting"
     restarts: int = 0
     exit_code: int | None = None
+    hangs: int = 0
+    #: the last heartbeat of this incarnation (monotonic s), None before its first
+    beat_at: float | None = None
+    late_after: float = HUNG_AFTER_S
     next_restart: float = 0.0
     history: list[tuple[float, str]] = field(default_factory=list)
 
@@ -54,11 +77,14 @@ class Proc:
             state=self.state,  # type: ignore[arg-type]
             restarts=self.restarts,
             exit_code=self.exit_code,
+            hangs=self.hangs,
         )
 
 
 class Launcher:
-    """Starts this host's share of a profile for a trial of `cfg`.
+    """Starts this host's share of a profile: the processes a trial of `cfg` needs, or with
+    `cfg=None` every process the host's roles may need (long-lived for a session: each attempt's
+    configuration reaches them over the bus).
 
     `table` is the process table; `host` the profile host this launcher stands for (None: the
     whole profile on this machine); `process_args` extra flags per process name (tests: ports).
@@ -68,7 +94,7 @@ class Launcher:
         self,
         profile: Profile,
         table: Sequence[ProcessEntry],
-        cfg: TrialConfig,
+        cfg: TrialConfig | None,
         workdir: Path,
         run_mode: str = "realtime",
         port: int | None = None,
@@ -85,12 +111,25 @@ class Launcher:
         listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
         self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints))
-        self.entries = profile.select(self.table, cfg, host)
+        self.entries = [
+            e
+            for e in profile.select(self.table, cfg, host)
+            if run_mode == "realtime" or not e.realtime_only
+        ]
         self.procs: list[Proc] = []
         self.router: Proc | None = None
         self.logs = self.workdir / "logs"
         self.cfg_path = self.workdir / "trial_config.json"
         self.process_args = process_args or {}
+        self._beats: Inbox | None = None
+        self._beat: Beat | None = None
+
+    def attach(self, bus: Bus) -> None:
+        """Watch the processes' heartbeats on `bus` (a hung process is killed and restarted) and
+        publish the supervisor's own (the torque path stops when it stops)."""
+        if self._beats is None:
+            self._beats = bus.inbox(("system/heartbeat",), any_trial=True)
+            self._beat = Beat(bus, SUPERVISOR)
 
     @property
     def core_names(self) -> list[str]:
@@ -100,7 +139,8 @@ class Launcher:
 
     def argv(self, e: ProcessEntry) -> list[str]:
         extra = [*self.profile.override(e.name).args, *self.process_args.get(e.name, [])]
-        common = ["--trial-config", str(self.cfg_path), *self.bus_args.argv()]
+        cfg = ["--trial-config", str(self.cfg_path)] if self.cfg is not None else []
+        common = [*cfg, *self.bus_args.argv()]
         if e.kind == "program":
             return [sys.executable, "-m", e.module, *common, *extra]
         return [
@@ -108,6 +148,10 @@ class Launcher:
             "-m",
             "masc.runtime.service",
             e.module,
+            "--name",
+            e.name,
+            "--identity",
+            e.bus_name,
             "--run",
             self.run_mode,
             *common,
@@ -116,7 +160,8 @@ class Launcher:
 
     def start(self) -> None:
         self.logs.mkdir(parents=True, exist_ok=True)
-        self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
+        if self.cfg is not None:
+            self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
         router = self.profile.router
         if router is not None and (self.host is None or router.host == self.host):
             argv = [sys.executable, "-m", "masc.runtime.router"]
@@ -149,16 +194,41 @@ class Launcher:
             stderr=subprocess.STDOUT,
             env=env,
             cwd=str(REPO_ROOT),
-            start_new_session=True,
+            start_new_session=True,  # a Ctrl-C in the terminal reaches the supervisor only
+            preexec_fn=die_with_parent(),
         )
         fh.close()
         p.state = "running"
         p.exit_code = None
+        p.beat_at = None
         p.history.append((time.monotonic(), "started"))
 
     def poll(self) -> list[ProcessInfo]:
-        """Check every process; restart crashed ones per policy. Returns the table."""
+        """Check every process; kill hung ones (once they have begun to beat: no heartbeat for
+        HUNG_AFTER_S plus what the last beat announced it would be busy for); restart crashed
+        ones per policy. Returns the table."""
         now = time.monotonic()
+        if self._beat is not None:
+            self._beat()
+        if self._beats is not None:
+            by_name = {p.name: p for p in self.procs}
+            for r in self._beats.poll():
+                p = by_name.get(getattr(r.msg, "process", ""))
+                if p is not None and p.popen is not None and r.msg.pid == p.popen.pid:  # type: ignore[attr-defined]
+                    p.beat_at = r.t_recv_mono_ns / 1e9
+                    p.late_after = late_after(r.msg.busy_s)  # type: ignore[attr-defined]
+            for p in self.procs:
+                if (
+                    p.state == "running"
+                    and p.beat_at is not None
+                    and now - p.beat_at > p.late_after
+                    and p.popen is not None
+                    and p.popen.poll() is None
+                ):
+                    p.hangs += 1
+                    p.history.append((now, "hung"))
+                    p.popen.kill()  # SIGKILL: a stopped process cannot handle SIGTERM
+                    p.popen.wait()
         for p in ([self.router] if self.router else []) + self.procs:
             if p.popen is None:
                 continue

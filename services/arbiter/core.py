@@ -14,10 +14,14 @@ import math
 
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
+from masc.runtime.heartbeat import SupervisorWatch
 from schemas import (
+    TOPICS,
     ArbiterOutput,
     AutonomyPlan,
+    EmergencyStop,
     TrialConfig,
+    TrialControl,
     WheelCommand,
     WheelState,
     WorkloadEstimate,
@@ -72,10 +76,36 @@ class SteeringPid:
         return min(max(tau, -self.limit), self.limit)
 
 
+class TorqueLowPass:
+    """First-order low-pass of the torque that enters beta (config/arbiter.yaml tau_h_filter):
+    x += (1 - exp(-dt / T)) (u - x); `raw` passes u through (the printed formula)."""
+
+    def __init__(self, mode: str, time_constant_s: float) -> None:
+        self.mode = mode
+        self.tc = time_constant_s
+        self.x: float | None = None
+
+    def update(self, u: float, dt: float) -> float:
+        if self.mode == "raw":
+            return u
+        if self.x is None:
+            self.x = u
+        else:
+            self.x += (1.0 - math.exp(-dt / self.tc)) * (u - self.x)
+        return self.x
+
+
 class ArbiterCore(Core):
     name = "arbiter"
-    period_s = 0.01
-    inputs = ("wheel/state", "autonomy/plan", "workload/estimate")
+    period_s = TOPICS["wheel/command"].period_s  # the rate of its output (topic table)
+    inputs = (
+        "wheel/state",
+        "autonomy/plan",
+        "workload/estimate",
+        "system/estop",
+        "trial/control",
+        "system/heartbeat",
+    )
     outputs = ("wheel/command", "arbiter/output")
 
     def __init__(
@@ -89,10 +119,18 @@ class ArbiterCore(Core):
         self.p = params or load_params("arbiter", ArbiterParams)
         self.steer = steering or load_params("steering", SteeringParams)
         self.pid = SteeringPid(self.p)
+        f = self.p.tau_h_filter
+        self.tau_filter = TorqueLowPass(f.mode, f.time_constant_s)
         self.t_prev: float | None = None
         self.healthy_since: float | None = None
         self.was_engaged = False
-        self.requested_since: float | None = None  # engage requested, wheel not yet engaged
+        self.permitted = True  # the permission to actuate (lost on a torque-path fault)
+        self.lost_because = ""
+        self.button_prev = False
+        self.engage_prev = False
+        self.t_first: float | None = None
+        self.supervisor = SupervisorWatch()
+        self.exit_requested = False
 
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         dt = self.period_s if self.t_prev is None else max(0.0, t_s - self.t_prev)
@@ -134,7 +172,11 @@ class ArbiterCore(Core):
         elif self.mode in ("adaptive", "modified"):
             flags.append("workload-unknown")
         tau_hat = tau_h / self.p.tau_h_max_nm
-        t_in = abs(tau_hat) if self.p.use_torque_magnitude else tau_hat
+        # Eq. 3.2 / 3.4 with the torque magnitude low-passed (the one deviation from the printed
+        # formula: fed the raw torque the steep sigmoid closes a loop of gain above one through
+        # the wheel and the arm, and beta chatters; docs/autonomy.md)
+        tau_beta = self.tau_filter.update(abs(tau_h) if self.p.use_torque_magnitude else tau_h, dt)
+        t_in = tau_beta / self.p.tau_h_max_nm
         beta, fell_back = beta_for(self.mode, w, t_in, e)
         if fell_back and "workload-unknown" not in flags:
             flags.append("workload-unknown")
@@ -142,43 +184,7 @@ class ArbiterCore(Core):
         tau_ff = beta * tau_a
         if not math.isfinite(tau_ff):
             tau_ff, tau_a, flags = 0.0, 0.0, [*flags, "non-finite"]
-        # Engagement is requested only after the inputs have been healthy for a settle time, so
-        # the wheel gateway sees released (engage=False) commands first and then one rising edge.
-        # When the wheel drops out after having been engaged (its watchdog tripped, or it
-        # restarted), the request is lowered and raised again only after a new settle time: a
-        # fresh rising edge, never a command that finds the motor engaged by surprise. The trial
-        # is flagged (`wheel-disengaged`).
-        healthy = plan_ok and wheel_ok
-        if isinstance(wheel, WheelState) and wheel.engaged:
-            self.was_engaged = True
-            self.requested_since = None
-        dropped = (
-            self.was_engaged
-            and isinstance(wheel, WheelState)
-            and not wheel.engaged
-            and self.requested_since is not None
-            and t_s - self.requested_since > self.p.engage_settle_s
-        )
-        if dropped:
-            flags.append("wheel-disengaged")
-            self.healthy_since = None
-            self.requested_since = None
-        elif healthy and self.healthy_since is None:
-            self.healthy_since = t_s
-        elif not healthy:
-            self.healthy_since = None
-        engage = (
-            healthy
-            and not dropped
-            and self.healthy_since is not None
-            and t_s - self.healthy_since >= self.p.engage_settle_s - 1e-9
-        )
-        if (
-            engage
-            and self.requested_since is None
-            and not (isinstance(wheel, WheelState) and wheel.engaged)
-        ):
-            self.requested_since = t_s
+        engage = self._engagement(t_s, inp, wheel, wheel_ok, flags)
         valid = engage and not fell_back
         cmd = WheelCommand(header=unstamped(valid=engage), tau_ff_nm=float(tau_ff), engage=engage)
         out = ArbiterOutput(
@@ -188,6 +194,7 @@ class ArbiterCore(Core):
             tau_a_nm=float(tau_a),
             tau_h_nm=float(tau_h),
             tau_hat=float(tau_hat),
+            tau_h_beta_nm=float(tau_beta),
             tau_ff_nm=float(tau_ff),
             delta_a_rad=float(delta_a),
             delta_c_rad=float(delta_c),
@@ -199,6 +206,92 @@ class ArbiterCore(Core):
             flags=flags,
         )
         return [("wheel/command", cmd), ("arbiter/output", out)]
+
+    def _engagement(
+        self,
+        t_s: float,
+        inp: Inputs,
+        wheel: WheelState | object | None,
+        wheel_ok: bool,
+        flags: list[str],
+    ) -> bool:
+        """Whether to ask the wheel gateway to engage the motor.
+
+        Engagement is requested only after the wheel has been present for a settle time, so the
+        wheel gateway sees released (engage=False) commands first and then one rising edge (its
+        envelope engages only on one). A torque-path fault takes away the permission to actuate
+        (opendbc/panda's rule: a fault clears it and only a fresh human action gives it back):
+        the wheel disengaged by itself (its watchdog tripped, it restarted, its torque sensor was
+        lost), the wheel lost for longer than `wheel_lost_after_s`, the emergency stop, this
+        arbiter restarted in the middle of a trial. The permission comes back on a fresh press
+        of the driver's resume button or the experimenter's resume (`TrialConfig.reengage`), and
+        the settle time runs again. Data fallbacks (workload unknown, plan stale) only flag:
+        tau_a is 0 meanwhile and the motor stays engaged."""
+        p = self.p
+        ws = wheel if isinstance(wheel, WheelState) else None
+        if self.t_first is None:
+            self.t_first = t_s
+            if t_s > p.restart_grace_s:  # started in the middle of a trial: a restart
+                self._lose("arbiter-restarted")
+        stop = inp.latest("system/estop")
+        estop = isinstance(stop, EmergencyStop) and stop.active
+        if estop:
+            self._lose("estop")
+        if self.supervisor.update(t_s, inp.drain("system/heartbeat")):
+            self._lose("supervisor-lost")
+            self.exit_requested = True  # nothing may actuate unsupervised: this process ends
+            return False
+        age = inp.trackers["wheel/state"].age(t_s)
+        present = ws is not None and age is not None and age <= p.wheel_lost_after_s
+        if self.was_engaged and not present:
+            self._lose("wheel-lost")
+        if ws is not None and ws.engaged:
+            self.was_engaged = True
+        # the wheel let go while we asked for it: its watchdog tripped, it restarted, or its
+        # envelope saw a fault (the torque sensor)
+        dropped = self.was_engaged and ws is not None and not ws.engaged and self.engage_prev
+        if dropped:
+            flags.append("wheel-disengaged")
+            self._lose("wheel-disengaged")
+            self.was_engaged = False
+        elif self.was_engaged and ws is not None and wheel_ok and not ws.header.valid:
+            self._lose("torque-sensor-lost")
+        # the fresh actions that give the permission back
+        pressed = ws is not None and ws.resume_button
+        rising = pressed and not self.button_prev
+        self.button_prev = pressed
+        controls = inp.drain("trial/control")
+        resumed = any(isinstance(c, TrialControl) and c.command == "resume" for c in controls)
+        allowed = self.cfg.reengage
+        by_button = rising and allowed in ("button", "either")
+        by_experimenter = resumed and allowed in ("experimenter", "either")
+        if not self.permitted and not estop and (by_button or by_experimenter):
+            self.permitted = True
+            self.lost_because = ""
+            self.healthy_since = None
+            self.was_engaged = False
+        if not self.permitted:
+            flags.append("awaiting-resume")
+            if self.lost_because and self.lost_because not in flags:
+                flags.append(self.lost_because)
+        ready = self.permitted and present
+        if ready and self.healthy_since is None:
+            self.healthy_since = t_s
+        elif not ready:
+            self.healthy_since = None
+        engage = (
+            ready
+            and self.healthy_since is not None
+            and t_s - self.healthy_since >= p.engage_settle_s - 1e-9
+        )
+        self.engage_prev = engage
+        return engage
+
+    def _lose(self, why: str) -> None:
+        if self.permitted:
+            self.permitted = False
+            self.lost_because = why
+        self.healthy_since = None
 
     def shutdown(self, t_s: float) -> list[Output]:
         return [

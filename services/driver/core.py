@@ -16,7 +16,8 @@ from pydantic import Field
 
 from masc.runtime.config import Params, load_params
 from masc.runtime.core import Core, Inputs, Output
-from schemas import HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
+from schemas import TOPICS, HumanTorque, TrialConfig, VehicleState, WheelState, unstamped
+from world.station import ResumePress
 from world.steering import SteeringParams
 from world.track import Track, lane_change_offset, load_track
 
@@ -33,7 +34,6 @@ class PreviewParams(Params):
     avoid_ramp_in_m: float = Field(gt=0)
     avoid_hold_after_m: float = Field(ge=0)
     avoid_ramp_out_m: float = Field(gt=0)
-    vehicle_half_width_m: float = Field(gt=0)
 
 
 class DriverParams(Params):
@@ -42,7 +42,7 @@ class DriverParams(Params):
 
 class DriverCore(Core):
     name = "driver"
-    period_s = 0.01
+    period_s = TOPICS["driver/torque"].period_s  # the rate of its output (topic table)
     inputs = ("vehicle/state", "wheel/state")
     outputs = ("driver/torque",)
 
@@ -50,6 +50,7 @@ class DriverCore(Core):
         self, cfg: TrialConfig, params: DriverParams | None = None, track: Track | None = None
     ) -> None:
         self.kind = cfg.driver
+        self.resume = ResumePress()
         if self.kind not in ("hands-off", "preview"):
             raise ValueError(f"DriverCore handles hands-off and preview, not {self.kind!r}")
         self.p = (params or load_params("driver", DriverParams)).preview
@@ -78,6 +79,8 @@ class DriverCore(Core):
     def step(self, t_s: float, inp: Inputs) -> list[Output]:
         veh = inp.fresh("vehicle/state", t_s)
         wheel = inp.fresh("wheel/state", t_s)
+        # a person at the wheel presses resume when it has stopped assisting (after a fault)
+        resume = self.resume.step(t_s, isinstance(wheel, WheelState) and wheel.engaged)
         if (
             self.kind == "hands-off"
             or not isinstance(veh, VehicleState)
@@ -87,7 +90,10 @@ class DriverCore(Core):
                 (
                     "driver/torque",
                     HumanTorque(
-                        header=unstamped(), tau_h_nm=0.0, hands_on=self.kind != "hands-off"
+                        header=unstamped(),
+                        tau_h_nm=0.0,
+                        hands_on=self.kind != "hands-off",
+                        resume=resume,
                     ),
                 )
             ]
@@ -98,6 +104,5 @@ class DriverCore(Core):
             - p.arm_damping_nm_s_per_rad * wheel.rate_radps
         )
         tau = min(max(tau, -p.torque_max_nm), p.torque_max_nm)
-        return [
-            ("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=float(tau), hands_on=True))
-        ]
+        msg = HumanTorque(header=unstamped(), tau_h_nm=float(tau), hands_on=True, resume=resume)
+        return [("driver/torque", msg)]

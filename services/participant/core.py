@@ -23,6 +23,7 @@ import numpy as np
 from masc.runtime.config import load_params
 from masc.runtime.core import Core, Inputs, Output
 from schemas import (
+    TOPICS,
     GazeSample,
     HumanTorque,
     SurveillanceResponse,
@@ -33,8 +34,11 @@ from schemas import (
     WheelState,
     unstamped,
 )
+from schemas.survey import ParticipantReport
+from world.station import ResumePress
 from world.steering import SteeringParams
 from world.track import Track, load_track
+from world.vehicle import vehicle_footprint
 
 from .attention import Attention
 from .experience import Experience, LoadModel, answer_surveys
@@ -43,10 +47,8 @@ from .params import Individual, ParticipantParams, load_participant_params
 from .perception import DisplayView, Frame
 from .steering import Arm, TwoPointSteering
 
-EYE_RATE_HZ = 30.0  # eye tracker rate (spec section 1: Tobii Pro Glasses 2 at 30 Hz)
-#: Half width of the vehicle (m) for noticing its own obstacle hits on the display: the preview
-#: driver's figure (config/driver.yaml vehicle_half_width_m).
-VEHICLE_HALF_WIDTH_M = 1.1
+#: its eye tracker's rate: the gaze topic's (spec section 1: Tobii Pro Glasses 2 at 30 Hz)
+EYE_RATE_HZ = TOPICS["eyes/gaze"].rate_hz
 
 # Purpose tags of the per-trial random streams.
 _MOTOR, _ATTENTION, _SURVEY, _EYES = 1, 2, 3, 4
@@ -58,9 +60,9 @@ def _stream(cfg: TrialConfig, tag: int) -> np.random.Generator:
 
 class ParticipantCore(Core):
     name = "driver"
-    period_s = 0.01
+    period_s = TOPICS["driver/torque"].period_s  # the rate of its output (topic table)
     inputs = ("vehicle/state", "wheel/state", "surveillance/set", "surveillance/screen")
-    outputs = ("driver/torque", "eyes/gaze", "surveillance/response")
+    outputs = ("driver/torque", "eyes/gaze", "surveillance/response", "participant/report")
 
     def __init__(
         self,
@@ -69,6 +71,10 @@ class ParticipantCore(Core):
         individual: Individual | None = None,
         track: Track | None = None,
     ) -> None:
+        self.cfg = cfg
+        self.resume = ResumePress()
+        # its own car's half width, for noticing a hit on the display
+        self.half_width_m = 0.5 * vehicle_footprint().width_m
         self.p = params or load_participant_params()
         self.ind = individual or Individual.draw(self.p, cfg.population, cfg.participant_seed)
         self.steer_geom = load_params("steering", SteeringParams)
@@ -81,6 +87,10 @@ class ParticipantCore(Core):
         )
         self.load_model = LoadModel(self.p.load)
         self.exp = Experience()
+        # the same per half of the track (Experiment 2's per-half surveys), by the station the
+        # display shows
+        self.exp_halves = (Experience(), Experience())
+        self._sets_counted = (0, 0)  # attention's seen / missed counts already given a half
         self._survey_rng = _stream(cfg, _SURVEY)
         eye_seed = int(
             np.random.SeedSequence([cfg.participant_seed, cfg.seed, _EYES]).generate_state(1)[0]
@@ -129,8 +139,15 @@ class ParticipantCore(Core):
             self._passed.add(k)
             # Lateral clearance of the first frame past it (a choppy display shows no closer one).
             _, lat, _ = self.track.project(f.x_m, f.y_m, f.s_m)
-            if abs(lat) < self.track.obstacle_radius_m + VEHICLE_HALF_WIDTH_M:
+            if abs(lat) < self.track.obstacle_radius_m + self.half_width_m:
                 self.exp.obstacles_hit += 1
+                self._half_exp().obstacles_hit += 1
+
+    def _half_exp(self) -> Experience:
+        """The experience of the half of the track the display shows it in."""
+        f = self.view.frame
+        second = f is not None and f.s_m >= 0.5 * self.track.length_m
+        return self.exp_halves[1 if second else 0]
 
     def _defer(self, f: Frame | None, t_s: float) -> bool:
         """Driving needs the eyes: a seen obstacle close ahead, a large lateral error, or too
@@ -229,6 +246,8 @@ class ParticipantCore(Core):
                     paddle_left=self._paddle[0],
                     paddle_right=self._paddle[1],
                     pedal=pedal,
+                    # the wheel stopped assisting (a fault): it presses the resume button
+                    resume=self.resume.step(t_s, isinstance(wheel, WheelState) and wheel.engaged),
                 ),
             )
         )
@@ -239,6 +258,12 @@ class ParticipantCore(Core):
             dt, self._lateral_m, self.view.frame_interval_s, speed, tau, tp, not on_road
         )
         self.exp.add(dt, self.load_model.load, tp, tau, self.arm.spring_nm, self._lateral_m)
+        half = self._half_exp()
+        half.add(dt, self.load_model.load, tp, tau, self.arm.spring_nm, self._lateral_m)
+        seen, missed = self.attention.sets_seen, self.attention.sets_missed
+        half.sets_seen += seen - self._sets_counted[0]
+        half.sets_missed += missed - self._sets_counted[1]
+        self._sets_counted = (seen, missed)
 
         # Eye-tracker samples at 30 Hz.
         if t_s + 1e-9 >= self._next_eye_t:
@@ -249,8 +274,27 @@ class ParticipantCore(Core):
             out.append(("eyes/gaze", GazeSample.from_data(g, device="model")))
         return out
 
+    def standby(self, t_s: float) -> list[Output]:
+        """Waiting at the start: hands on the wheel, the pedal pressed after a moment."""
+        pedal = 1.0 if t_s >= self.p.driver.pedal_delay_s else 0.0
+        return [
+            (
+                "driver/torque",
+                HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=True, pedal=pedal),
+            )
+        ]
+
     def shutdown(self, t_s: float) -> list[Output]:
-        return [("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=False))]
+        """Hands off; and, once it has driven, what it would answer about the trial."""
+        out: list[Output] = [
+            ("driver/torque", HumanTorque(header=unstamped(), tau_h_nm=0.0, hands_on=False))
+        ]
+        if self._t_prev is not None:
+            self.experience()
+            # its own stream: the same values survey() gives, whoever asks first
+            values = self._answers(_stream(self.cfg, _SURVEY))
+            out.append(("participant/report", ParticipantReport(header=unstamped(), values=values)))
+        return out
 
     # -- after the trial ----------------------------------------------------------------------
 
@@ -266,7 +310,16 @@ class ParticipantCore(Core):
 
     def survey(self) -> dict[str, float]:
         """NASA-TLX subscales (tlx_mental .. tlx_frustration, 0..100), tlx_raw (their mean),
-        workload_scale (0..10) and trust_scale (1..7) for the trial just driven."""
+        workload_scale (0..20) and trust_scale (1..7) for the trial just driven."""
         self.experience()
         self.remember()
-        return answer_surveys(self.exp, self.p.surveys, self.ind, self._survey_rng)
+        return self._answers(self._survey_rng)
+
+    def _answers(self, rng: np.random.Generator) -> dict[str, float]:
+        """The trial's answers, then each half's (keys ``h1.`` / ``h2.``: what it experienced in
+        that half of the track, for surveys asked per half), from one stream in that order."""
+        values = answer_surveys(self.exp, self.p.surveys, self.ind, rng)
+        for h, exp in enumerate(self.exp_halves, start=1):
+            for k, v in answer_surveys(exp, self.p.surveys, self.ind, rng).items():
+                values[f"h{h}.{k}"] = v
+        return values

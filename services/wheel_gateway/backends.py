@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import time
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, replace
 from typing import Any, Literal
@@ -45,6 +46,8 @@ class WheelReading:
     paddle_left: bool
     paddle_right: bool
     pedal: float
+    #: the resume button (a fresh press lets the torque path engage again after a fault)
+    resume: bool = False
     #: the torque reading is real (a sensor that is present, alive and passed its checks)
     tau_h_ok: bool = True
     #: the device answered (no I/O error)
@@ -108,6 +111,7 @@ class SimulatedWheelBackend(WheelBackend):
             tau_h_nm=self.sensor.read(tau_h),
             paddle_left=h is not None and h.paddle_left,
             paddle_right=h is not None and h.paddle_right,
+            resume=h is not None and h.resume,
             pedal=float(h.pedal) if h is not None else 0.0,
         )
 
@@ -156,6 +160,7 @@ class G29Backend(WheelBackend):
         self.pedal_code = resolve_code(p.pedal_axis)
         self.left_code = resolve_code(p.paddle_left_button)
         self.right_code = resolve_code(p.paddle_right_button)
+        self.resume_code = resolve_code(p.resume_button)
         caps = dev.capabilities()
         if ec.FF_CONSTANT not in caps.get(ec.EV_FF, []):
             raise RuntimeError(f"{getattr(dev, 'path', dev)}: no FF_CONSTANT force feedback")
@@ -168,6 +173,7 @@ class G29Backend(WheelBackend):
         keys = set(dev.active_keys())
         self.left = self.left_code in keys
         self.right = self.right_code in keys
+        self.resume = self.resume_code in keys
         self.ok = True
         self.t_prev: float | None = None
         self.angle_prev = 0.0
@@ -195,6 +201,8 @@ class G29Backend(WheelBackend):
                     self.left = ev.value != 0
                 elif ev.code == self.right_code:
                     self.right = ev.value != 0
+                elif ev.code == self.resume_code:
+                    self.resume = ev.value != 0
 
     def device_angle(self) -> float:
         lo, hi = self.steer_range
@@ -221,6 +229,7 @@ class G29Backend(WheelBackend):
             tau_h_nm=0.0,
             paddle_left=bool(self.left),
             paddle_right=bool(self.right),
+            resume=bool(self.resume),
             pedal=pedal_fraction(self.raw_pedal, lo, hi, self.p.pedal_inverted),
             tau_h_ok=False,
             ok=self.ok,
@@ -387,6 +396,34 @@ class HardwareBackend(WheelBackend):
 
 
 BackendKind = Literal["sim", "g29", "hardware"]
+
+
+class SharedDevice(WheelBackend):
+    """A hardware backend kept open for the whole life of the wheel-gateway process while cores
+    come and go (one between trials, one per attempt). ``close()`` zeroes the motor and keeps the
+    device; ``release()`` closes it (at process exit, and the kernel drops the force-feedback
+    effects with the file descriptor anyway). The device is read on its own monotonic clock, so
+    the jump of trial time from one core to the next never reaches its rate estimates."""
+
+    def __init__(self, inner: WheelBackend) -> None:
+        self.inner = inner
+        self.name = inner.name
+        self._t0 = time.monotonic()
+
+    def _t(self) -> float:
+        return time.monotonic() - self._t0
+
+    def read(self, t_s: float) -> WheelReading:
+        return self.inner.read(self._t())
+
+    def apply(self, tau_ff_nm: float, t_s: float) -> None:
+        self.inner.apply(tau_ff_nm, self._t())
+
+    def close(self) -> None:
+        self.inner.apply(0.0, self._t())
+
+    def release(self) -> None:
+        self.inner.close()
 
 
 def make_backend(kind: BackendKind, params: WheelGatewayParams, seed: int = 0) -> WheelBackend:
