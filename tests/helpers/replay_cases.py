@@ -513,10 +513,20 @@ def _surveillance(r: Replayed) -> list[str]:
     out = r.of("surveillance/outcome")
     return (
         _need(any(o.answer is not None and o.correct for o in out), "a correct answer scored")
-        + _need(any(o.answer is not None and not o.correct for o in out), "a wrong answer")
         + _need(any(o.timed_out for o in out), "a set timed out")
         + _need({o.urgency for o in out} >= {"high", "low"}, "both paces of the schedule")
         + _need(len(r.of("surveillance/screen")) >= 5, "at least five sets shown")
+    )
+
+
+def _lapses(r: Replayed) -> list[str]:
+    return _need(len(r.of("surveillance/response")) >= 3, "at least three answers")
+
+
+def _wrong_answers(r: Replayed) -> list[str]:
+    out = [o for o in r.of("surveillance/outcome") if o.answer is not None]
+    return _need(any(o.correct for o in out), "a correct answer scored") + _need(
+        any(not o.correct for o in out), "a wrong answer scored"
     )
 
 
@@ -621,6 +631,16 @@ CASES: tuple[Case, ...] = (
         _participant,
         overrides={"driver": "model"},
     ),
+    # the same participant with every other answer on the wrong paddle (lapse rate 0.5, the
+    # model's maximum): the answers that surveillance-lapses scores
+    Case(
+        "participant-lapses",
+        "participant",
+        "services.participant.core",
+        _lapses,
+        overrides={"driver": "model"},
+        settings={"participant": {"surveillance": {"lapse_rate": 0.5}}},
+    ),
     Case(
         "workload-known",
         "workload",
@@ -653,6 +673,17 @@ CASES: tuple[Case, ...] = (
         "services.surveillance.core",
         _paddle_answers,
         without=("surveillance/response",),
+    ),
+    # wrong answers scored: the recorded participant (d' 3.5 to 6, lapse rate 0.01) answered
+    # every set it answered right; the answers here are participant-lapses' (its paddles, in the
+    # recorded wheel state, are the recorded participant's and are withheld)
+    Case(
+        "surveillance-lapses",
+        "surveillance",
+        "services.surveillance.core",
+        _wrong_answers,
+        without=("wheel/state",),
+        upstream={"surveillance/response": "participant-lapses"},
     ),
 )
 

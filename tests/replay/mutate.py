@@ -131,11 +131,6 @@ EQUIVALENT: dict[str, tuple[tuple[str, str, str], ...]] = {
     ),
     "services.driver.core": (
         (
-            "period_s = 0.01",
-            "period_s = (0.011000000000000001)",
-            "the runtime steps a core every round(period / 10 ms) base ticks: 1 either way",
-        ),
-        (
             "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
             "if (so not in self.seen or 0.0 <= so - veh.s_m <= p.obstacle_preview_m):",
             "config/driver.yaml: ramp-in (50 m) plus the look-ahead stays inside the preview "
@@ -272,13 +267,6 @@ EQUIVALENT: dict[str, tuple[tuple[str, str, str], ...]] = {
             "cmd, tau_h = float(tau_cmd_nm or 0.0), float(tau_h_nm or (1.0))",
             "a driver torque of exactly 0 read as 1 Nm: still under the 3.5 Nm allowance, the "
             "only use of it (config/wheel_gateway.yaml)",
-        ),
-    ),
-    "services.workload.core": (
-        (
-            "period_s = 0.1",
-            "period_s = (0.11000000000000001)",
-            "the constructor sets period_s from config/workload.yaml output.period_s",
         ),
     ),
     "services.workload.estimator": (

@@ -14,6 +14,7 @@ whenever a core's behaviour changes on purpose; commit them with the change (doc
 from __future__ import annotations
 
 import argparse
+import shutil
 import signal
 import sys
 import tempfile
@@ -72,12 +73,14 @@ def record(dest: Path) -> None:
         md.pop("log_format_version", None)
         dest.parent.mkdir(parents=True, exist_ok=True)
         n = 0
+        cut = out / "cut.mcap"  # the writer never overwrites: written aside, then moved
         # one flush at the end: whole 256 KiB chunks compress far better than 100 ms ones
-        with TrialLogWriter(dest, md, compressed=True, flush_interval_ns=10**18) as log:
+        with TrialLogWriter(cut, md, compressed=True, flush_interval_ns=10**18) as log:
             for key, msg, t_ns in read_log(out / "trial.mcap", strict=True):
                 if key in keep:
                     log.write(key, msg, t_ns)
                     n += 1
+        shutil.move(cut, dest)
     print(f"wrote {dest.relative_to(rc.REPO)}: {n} messages, {dest.stat().st_size / 1e6:.2f} MB")
 
 

@@ -7,6 +7,8 @@ from __future__ import annotations
 import pytest
 import replay_cases as rc
 
+from schemas import TOPICS
+
 
 @pytest.fixture(scope="module")
 def log():
@@ -19,7 +21,9 @@ def test_inputs_are_a_real_time_trial(log):
     assert log.config.mode == "realtime"
     assert log.t_end_s > 30.0
     keys = {r.key for r in log.recorded}
-    assert keys == set(rc.input_keys())
+    # every input key the recorder logs; the trial had no emergency stop (system/estop)
+    logged = {k for k in rc.input_keys() if TOPICS[k].logged}
+    assert keys == logged - {"system/estop"}
     # real arrival: receive times are not on the 10 ms grid
     off_grid = [r for r in log.recorded if r.log_time_ns % 10_000_000]
     assert len(off_grid) > 0.9 * len(log.recorded)
