@@ -12,7 +12,7 @@ from masc.runtime.config import SETTINGS_ENV, raw_config
 from masc.runtime.core import Core, Inputs, Output
 from masc.runtime.mcaplog import read_log, read_metadata
 from masc.runtime.replay import Recorded, receive_rule, replay
-from schemas import HumanTorque, TrialConfig, WheelState, unstamped
+from schemas import TOPICS, HumanTorque, TrialConfig, WheelState, unstamped
 from schemas.codec import encode
 
 
@@ -142,6 +142,8 @@ def test_replay_of_an_in_process_trial_reproduces_every_core(
         core = build_core(e.name, cfg)
         out = replay(core, rec, t_end, trial_id=cfg.trial_id, rule=receive_rule(cfg.mode))
         for key in core.outputs:
+            if not TOPICS[key].logged:
+                continue  # not in the log (the participant's post-trial report)
             got = [canon(key, p.msg) for p in out if p.key == key]
             logged = [
                 canon(key, r.msg) for r in rec if r.key == key and r.msg.header.source == core.name
