@@ -164,7 +164,7 @@ def test_every_topic_at_its_rate(trial):
     rates = measured_rates(trial)
     publishers = {src for _, src in rates}
     assert {"vehicle", "wheel_gateway", "arbiter", "autonomy", "driver", "workload"} <= publishers
-    assert {"surveillance", "launcher"} <= publishers
+    assert {"surveillance", "runner"} <= publishers  # the start command: the runner
     bad = rate_violations(rates)
     table = "\n".join(
         f"  {k:24s} {s:14s} {'-' if v is None else f'{v:7.2f}'} Hz" for (k, s), v in rates.items()
@@ -180,8 +180,8 @@ def test_rate_budgets_catch_a_factor_of_two():
             for f in (0.5, 2.0):
                 assert rate_violations({(key, "x"): f * spec.rate_hz}), (key, f)
             assert not rate_violations({(key, "x"): spec.rate_hz})
-    assert rate_violations({("trial/control", "launcher"): 2.0})
-    assert not rate_violations({("trial/control", "launcher"): 1.0})
+    assert rate_violations({("trial/control", "runner"): 2.0})
+    assert not rate_violations({("trial/control", "runner"): 1.0})
     assert rate_violations({("autonomy/speed_limit", "autonomy"): 50.0})
 
 
