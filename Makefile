@@ -22,7 +22,8 @@ TYPED := masc schemas services world analysis
 CASADI_PIN = $(shell grep -m1 -E '^casadi==' requirements.lock)
 ACADOS_PIN = $(shell grep -m1 -E '^comma-deps-acados==' requirements.lock)
 
-.PHONY: setup repair demo test lint format typecheck pytest browser-deps web-deps clean bench
+.PHONY: setup repair demo test lint format typecheck pytest coverage browser-deps web-deps clean \
+	bench refs mutants
 
 setup: $(STAMP) $(MODEL) $(WEB_STAMP) $(PAGES_STAMP)
 
@@ -104,10 +105,27 @@ format: setup
 typecheck: setup
 	$(VENV)/bin/mypy $(TYPED)
 
+# Every test, with line coverage of what runs in the test process (pyproject.toml
+# [tool.coverage]); then the floors of the cores and the envelope (docs/testing.md).
 pytest: setup browser-deps
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q --cov --cov-report=
+	$(PY) tests/check_coverage.py
+
+# The floors again, on the coverage data of the last `make pytest` (var/.coverage).
+coverage:
+	$(PY) tests/check_coverage.py
 
 test: lint typecheck pytest
+
+# Process replay (docs/testing.md): regenerate the pinned reference outputs (and record the input
+# log if it is missing: one real-time trial); `make refs ARGS=--record` records it again.
+refs: setup
+	$(PY) tests/replay/refs.py $(ARGS)
+
+# Mutation check of the replay tests (docs/testing.md): one-line mutants of every replayed core,
+# each replayed against the references; `make mutants ARGS="--module services.arbiter.core"`.
+mutants: setup
+	$(PY) tests/replay/mutate.py $(ARGS)
 
 bench: setup
 	$(VENV)/bin/masc bench all
