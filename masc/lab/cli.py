@@ -151,8 +151,9 @@ def cmd_up(a: argparse.Namespace) -> int:
     profile = load_profile(a.profile)
     args = {"recorder": ["--data", a.data]}
     launcher = Launcher(
-        profile, PROCESSES, None, Path(a.workdir), "realtime", a.port, args, host=a.host
-    )
+        profile, PROCESSES, None, Path(a.workdir), "realtime", a.port, args, host=a.host,
+        pki=a.pki,
+    )  # fmt: skip
     stop = StopFlag()
     stop.install()
     launcher.start()
@@ -218,6 +219,8 @@ def up_main(argv: list[str]) -> int:
     p.add_argument("--workdir", default="runs/up", help="the processes' own logs")
     p.add_argument("--data", default="runs/lab", help="where the recorder writes attempts")
     p.add_argument("--host", default=None, help="start only this host's processes of the profile")
+    p.add_argument("--pki", default=None,
+                   help="lab PKI folder (masc certs): mutual TLS and access control")  # fmt: skip
     return cmd_up(p.parse_args(argv))
 
 
@@ -248,6 +251,7 @@ COMMANDS: dict[str, tuple[str, str, str]] = {
     "workload": ("masc.lab.workload_cli", "main", "train and evaluate the workload estimator"),
     "display": ("masc.lab.display_cli", "main", "replay a trial's driver view; drive in a browser"),
     "estop": ("masc.lab.estop", "main", "emergency stop of the wheel's torque (--release)"),
+    "certs": ("masc.lab.certs", "main", "the lab's CA and a certificate per process (TLS, ACL)"),
     "doctor": ("masc.lab.doctor", "main", "check this machine before a session"),
     "bench": ("masc.lab.cli", "bench_main", "print benchmark figures"),
     "calibrate": ("masc.lab.calibrate", "main", "the simulated participant vs the reference"),

@@ -33,7 +33,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--repeat-s", type=float, default=2.0, help="how long to repeat it")
     add_bus_args(ap)
     a = ap.parse_args(argv)
-    with open_session(BusArgs.from_namespace(a)) as session:
+    with open_session(BusArgs.from_namespace(a).or_identity("estop")) as session:
         bus = Bus(session, "estop", "", a.namespace)
         end = time.monotonic() + a.repeat_s
         while True:

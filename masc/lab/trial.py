@@ -210,11 +210,13 @@ def run_realtime(
     on_tick: Callable[[Launcher | None, float], None] | None = None,
     process_args: dict[str, list[str]] | None = None,
     host: str | None = None,
+    pki: Path | None = None,
 ) -> TrialResult:
     """Real-time trial: a supervisor (this process) starts the router and every process the
     trial needs (the recorder writing DIR/trial.mcap and DIR/metrics.json among them), and the
     real-time executor runs one attempt over the bus, as it runs every attempt of a session.
     `host`: run only that profile host's share (the router too only if it sits there).
+    `pki`: a lab PKI folder (`masc certs`): mutual TLS and the router's access control.
     `on_tick(launcher, t_sim)` lets tests inject faults (kill a service)."""
     from masc.lab.realtime import RealtimeExecutor
 
@@ -223,7 +225,7 @@ def run_realtime(
     cfg = cfg.model_copy(update={"mode": "realtime", "t0_mono_ns": 0})
     args = {"recorder": ["--data", str(out)], **(process_args or {})}
     prof = load_profile(profile)
-    launcher = Launcher(prof, PROCESSES, cfg, out, "realtime", port, args, host=host)
+    launcher = Launcher(prof, PROCESSES, cfg, out, "realtime", port, args, host=host, pki=pki)
     launcher.start()
     restore = signals_interrupt()
     try:

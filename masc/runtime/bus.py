@@ -13,11 +13,13 @@ from __future__ import annotations
 import argparse
 import collections
 import contextlib
+import dataclasses
 import json
 import threading
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from pathlib import Path
 
 import zenoh
 
@@ -31,10 +33,10 @@ _log_initialised = False
 _ALIVE = "\x00alive"  # marker in the raw queue: a (re)started service declared its token
 
 
-def _init_log() -> None:
+def _init_log(default: str = "error") -> None:
     global _log_initialised
     if not _log_initialised:
-        zenoh.init_log_from_env_or("error")
+        zenoh.init_log_from_env_or(default)
         _log_initialised = True
 
 
@@ -48,6 +50,8 @@ def add_bus_args(p: argparse.ArgumentParser) -> None:
     g.add_argument("--listen", action="append", default=[], help="endpoint to listen on")
     g.add_argument("--config", dest="zconfig", default=None, help="Zenoh JSON5 config file")
     g.add_argument("--namespace", default=DEFAULT_NAMESPACE, help="key prefix (default masc)")
+    g.add_argument("--pki", default=None, help="lab PKI folder (masc certs): mutual TLS, ACL")
+    g.add_argument("--tls-identity", default=None, help="this process's certificate in --pki")
 
 
 @dataclass
@@ -57,10 +61,23 @@ class BusArgs:
     listen: list[str] = field(default_factory=list)
     config: str | None = None
     namespace: str = DEFAULT_NAMESPACE
+    #: lab PKI folder: TLS only, mutual; a router also enforces the access control
+    pki: str | None = None
+    #: the certificate of --pki this process connects with
+    tls_identity: str | None = None
 
     @classmethod
     def from_namespace(cls, ns: argparse.Namespace) -> BusArgs:
-        return cls(ns.zmode, list(ns.connect), list(ns.listen), ns.zconfig, ns.namespace)
+        return cls(ns.zmode, list(ns.connect), list(ns.listen), ns.zconfig, ns.namespace,
+                   getattr(ns, "pki", None), getattr(ns, "tls_identity", None))  # fmt: skip
+
+    def with_identity(self, identity: str) -> BusArgs:
+        """The same bus for another process (its own certificate where there is a PKI)."""
+        return dataclasses.replace(self, tls_identity=identity) if self.pki else self
+
+    def or_identity(self, identity: str) -> BusArgs:
+        """This process's certificate: the one given, else its bus identity's."""
+        return self if self.tls_identity else self.with_identity(identity)
 
     def argv(self) -> list[str]:
         out = ["--mode", self.mode, "--namespace", self.namespace]
@@ -70,6 +87,10 @@ class BusArgs:
             out += ["--listen", e]
         if self.config:
             out += ["--config", self.config]
+        if self.pki:
+            out += ["--pki", self.pki]
+        if self.tls_identity:
+            out += ["--tls-identity", self.tls_identity]
         return out
 
 
@@ -88,10 +109,28 @@ def zenoh_config(args: BusArgs) -> zenoh.Config:
         conf.insert_json5("connect/exit_on_failure", "false")
     if args.listen:
         conf.insert_json5("listen/endpoints", json.dumps(args.listen))
+    if args.pki:
+        from masc.runtime.security import client_config, router_config
+
+        pki = Path(args.pki)
+        if args.mode == "router":
+            sec = router_config(pki, args.namespace)
+        elif args.tls_identity is None:
+            raise ValueError("--pki needs --tls-identity (the certificate this process uses)")
+        else:
+            sec = client_config(pki, args.tls_identity)
+        for k, v in sec["transport"]["link"].items():
+            conf.insert_json5(f"transport/link/{k}", json.dumps(v))
+        if "access_control" in sec:
+            conf.insert_json5("access_control", json.dumps(sec["access_control"]))
     return conf
 
 
 def open_session(args: BusArgs) -> zenoh.Session:
+    if args.pki and args.mode == "router":
+        from masc.runtime.security import ACL_LOG
+
+        _init_log(f"error,{ACL_LOG}")  # what the access control refused is in the router's log
     _init_log()
     return zenoh.open(zenoh_config(args))
 

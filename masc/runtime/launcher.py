@@ -51,6 +51,12 @@ def with_port(endpoint: str, port: int | None) -> str:
     return f"{head}:{port}"
 
 
+def tls_endpoint(endpoint: str) -> str:
+    """The TLS form of a TCP endpoint (`tcp/10.0.0.1:7447` -> `tls/10.0.0.1:7447`)."""
+    proto, sep, rest = endpoint.partition("/")
+    return f"tls/{rest}" if sep and proto == "tcp" else endpoint
+
+
 @dataclass
 class Proc:
     name: str
@@ -100,6 +106,7 @@ class Launcher:
         port: int | None = None,
         process_args: dict[str, list[str]] | None = None,
         host: str | None = None,
+        pki: str | Path | None = None,
     ) -> None:
         self.profile = profile
         self.table = list(table)
@@ -110,7 +117,11 @@ class Launcher:
         self.host = host
         listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
-        self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints))
+        self.pki = str(pki) if pki is not None else None
+        if self.pki:  # a lab PKI: every link is mutual TLS, and each process has its certificate
+            self.router_endpoints = [tls_endpoint(e) for e in self.router_endpoints]
+        self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints), pki=self.pki,
+                                tls_identity="runner" if self.pki else None)  # fmt: skip
         self.entries = [
             e
             for e in profile.select(self.table, cfg, host)
@@ -140,7 +151,7 @@ class Launcher:
     def argv(self, e: ProcessEntry) -> list[str]:
         extra = [*self.profile.override(e.name).args, *self.process_args.get(e.name, [])]
         cfg = ["--trial-config", str(self.cfg_path)] if self.cfg is not None else []
-        common = [*cfg, *self.bus_args.argv()]
+        common = [*cfg, *self.bus_args.with_identity(e.bus_name).argv()]
         if e.kind == "program":
             return [sys.executable, "-m", e.module, *common, *extra]
         return [
@@ -167,6 +178,8 @@ class Launcher:
             argv = [sys.executable, "-m", "masc.runtime.router"]
             for ep in self.router_endpoints:
                 argv += ["--listen", ep]
+            if self.pki:
+                argv += ["--pki", self.pki]
             self.router = Proc("router", argv, self.logs / "router.log")
             self._spawn(self.router)
         policy = self.profile.restart

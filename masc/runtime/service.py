@@ -57,7 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     stop.install()
     build = factory(a.module)
     name = a.name or a.module.rsplit(".", 1)[-1]
-    bus_args = BusArgs.from_namespace(a)
+    bus_args = BusArgs.from_namespace(a).or_identity(a.identity or name)
     with open_session(bus_args) as session:
         if a.run == "realtime":
             between = None
