@@ -138,8 +138,8 @@ def test_foreign_huge_seq_and_spoofed_liveliness_do_not_disturb_the_arbiter(lab)
 
         def send(n: int) -> None:
             for _ in range(n):
-                real.publish("wheel/command", WheelCommand(header=schemas_header("", 0),
-                                                           tau_ff_nm=0.5, engage=True), 0.0)  # fmt: skip
+                cmd = WheelCommand(header=schemas_header("", 0), tau_ff_nm=0.5, engage=True)
+                real.publish("wheel/command", cmd, 0.0)
                 time.sleep(0.01)
 
         send(10)
