@@ -9,6 +9,7 @@ masc bench nmpc      NMPC solve times (--backend ipopt|acados, --solves N)
 masc bench workload  workload estimator update latency at 10 Hz
 masc bench next-trial  from the experimenter's click to the next attempt's first vehicle state
 masc bench estop     emergency stop -> wheel torque at exactly zero
+masc bench api       experimenter service request latency, alone and with 5 dashboards streaming
 masc bench faults    hung / killed service found and back; supervisor killed: torque zero, no orphan
 masc bench display   driver display: vehicle state -> drawn frame latency, achieved refresh rates
 masc bench dashboard experimenter dashboard: bus message -> trace sample drawn in the browser
@@ -314,6 +315,10 @@ def run_bench(name: str, a) -> dict:
         return bench_next_trial()
     if name == "estop":
         return bench_estop()
+    if name == "api":
+        from services.experimenter_api.api_bench import bench_api
+
+        return bench_api()
     if name == "faults":
         from masc.lab.fault_bench import bench_faults
 

@@ -19,6 +19,7 @@ configuration shared by every trial. Format reference: docs/studies.md.
 from __future__ import annotations
 
 import argparse
+import functools
 import itertools
 import json
 import re
@@ -422,6 +423,15 @@ def load_study(name_or_path: str | Path, directory: Path = STUDIES_DIR) -> Study
                 " (or give the path of a .yaml file)"
             )
         p = cand
+    st = p.stat()
+    return _parse(str(p.resolve()), st.st_mtime_ns, st.st_size).model_copy(deep=True)
+
+
+@functools.lru_cache(maxsize=64)
+def _parse(path: str, mtime_ns: int, size: int) -> Study:
+    """A study file parsed and validated once per version of the file (a dashboard lists the
+    presets on every refresh)."""
+    p = Path(path)
     try:
         raw = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:

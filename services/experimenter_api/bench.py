@@ -26,6 +26,7 @@ import sys
 import tempfile
 import threading
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -162,6 +163,15 @@ def bench_dashboard(seconds: float = 30.0, warmup_s: float = 5.0,
     except ImportError as exc:
         raise SystemExit("masc bench dashboard needs playwright (make setup)") from exc
     chromium = shutil.which("chromium") or "/usr/bin/chromium"
+    with lab_service() as (url, token, traffic, pid):
+        return _measure(url, token, traffic, pid, seconds, warmup_s, chromium, width, height)
+
+
+@contextlib.contextmanager
+def lab_service(track: str = "1") -> Iterator[tuple[str, str, TrialTraffic, int]]:
+    """A router, the experimenter service as its own process on it (no deployment) and this
+    process publishing a running attempt's traffic: yields (url, experimenter token, traffic,
+    the service's pid)."""
     rport, port = free_port(), free_port()
     endpoint = f"tcp/127.0.0.1:{rport}"
     url = f"http://127.0.0.1:{port}"
@@ -172,7 +182,7 @@ def bench_dashboard(seconds: float = 30.0, warmup_s: float = 5.0,
     svc: subprocess.Popen[bytes] | None = None
     try:
         with (
-            tempfile.TemporaryDirectory(prefix="masc-dashboard-bench-") as tmp,
+            tempfile.TemporaryDirectory(prefix="masc-service-bench-") as tmp,
             open_session(BusArgs(connect=[endpoint])) as session,
         ):
             data = Path(tmp) / "lab"
@@ -186,12 +196,11 @@ def bench_dashboard(seconds: float = 30.0, warmup_s: float = 5.0,
                     raise RuntimeError("the experimenter service did not come up")
                 time.sleep(0.2)
             token = (data / "experimenter.token").read_text().strip()
-            traffic = TrialTraffic(session, "1")
+            traffic = TrialTraffic(session, track)
             th = threading.Thread(target=traffic.run, daemon=True)
             th.start()
             try:
-                return _measure(url, token, traffic, svc.pid, seconds, warmup_s, chromium,
-                                width, height)  # fmt: skip
+                yield url, token, traffic, svc.pid
             finally:
                 # stop publishing before the session closes
                 traffic.stop.set()
