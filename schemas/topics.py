@@ -74,7 +74,7 @@ TOPICS: dict[str, TopicSpec] = {
         _T("autonomy/plan", AutonomyPlan, 10.0, True, ("autonomy",), deadline_s=3.0),
         _T("autonomy/speed_limit", SpeedLimit, 10.0, True, ("autonomy",)),
         _T("eyes/gaze", GazeSample, 30.0, True, ("eyes", "driver")),
-        _T("eyes/status", EyeTrackerStatus, 0.0, True, ("eyes",)),
+        _T("eyes/status", EyeTrackerStatus, 1.0, True, ("eyes",), deadline_s=3.0),
         _T("workload/estimate", WorkloadEstimate, 10.0, True, ("workload",), deadline_s=1.0),
         _T("surveillance/set", SurveillanceSet, 0.0, True, ("surveillance",)),
         _T("surveillance/screen", SurveillanceScreen, 0.0, True, ("surveillance",)),

@@ -2,7 +2,7 @@
 
 `GazeSample` is the one gaze-sample type every eye-tracker adapter publishes (Tobii, Pupil Labs,
 LSL, file replay, the simulated participant). `GazeSampleData` is the same content without the
-envelope: the light value adapters and the eye model produce, converted with
+envelope: the light value eye-tracker sources and the eye model produce, converted with
 `GazeSample.from_data` / `GazeSample.data`.
 """
 
@@ -82,13 +82,17 @@ class GazeSampleData:
 
 
 class EyeTrackerStatus(Message):
-    """Link state of an eye-tracker adapter, published on every connect/disconnect/reconnect."""
+    """The eye tracker's device state (services/eyes): published at every link event
+    (connecting, connected, disconnected, reconnected, closed) and every second in between.
+    `header.valid` is true while the device is connected; `rate_hz` is the sample rate measured
+    over the last second; `detail` says why a connect failed or the link was lost."""
 
     device: Annotated[str, Field(max_length=32)]
     state: TrackerLinkState
     detail: Annotated[str, Field(max_length=256)] = ""
     samples: Annotated[int, Field(ge=0)] = 0
     reconnects: Annotated[int, Field(ge=0)] = 0
+    rate_hz: Annotated[float, Field(ge=0.0, le=10000.0)] = 0.0
 
 
 class WorkloadEstimate(Message):

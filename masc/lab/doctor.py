@@ -50,7 +50,7 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"
 CHROMIUM = "/usr/bin/chromium"
 EV_FF = 0x15  # linux/input-event-codes.h
 FF_CONSTANT = 0x52  # linux/input.h
-#: eye-tracker adapter (services/workload/adapters.py) -> (module it imports, package to install)
+#: eye-tracker source (services/eyes/sources.py) -> (module it imports, package to install)
 EYE_TRACKER_SDKS = {
     "lsl": ("mne_lsl", "mne-lsl"),
     "tobii": ("tobii_research", "tobii-research"),

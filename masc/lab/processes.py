@@ -29,6 +29,12 @@ def simulated_participant(cfg: TrialConfig) -> bool:
     return cfg.driver == "model"
 
 
+def person_drives(cfg: TrialConfig) -> bool:
+    """A person steers: their gaze comes from the eye tracker (the simulated participant
+    publishes its own)."""
+    return cfg.driver == "human"
+
+
 def task_runs(cfg: TrialConfig) -> bool:
     """The surveillance task runs with an urgency or a pace schedule."""
     return cfg.urgency != "none" or bool(cfg.pace_schedule)
@@ -47,6 +53,13 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         identity="driver",
         run_if=simulated_participant,
         doc="the simulated participant's hands, eyes and answers",
+    ),
+    P(
+        "eyes",
+        "services.eyes",
+        run_if=person_drives,
+        roles=("eye",),
+        doc="the eye tracker: gaze samples, the device's state",
     ),
     P("workload", "services.workload", run_if=drives, roles=("eye",), doc="workload w, e"),
     P("surveillance", "services.surveillance", run_if=task_runs, doc="secondary task"),

@@ -11,8 +11,7 @@ schedule at the paces of low (6.5 s) and high (1.5 s) urgency.
 
 from __future__ import annotations
 
-import csv
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -24,6 +23,7 @@ from sklearn.linear_model import LogisticRegression
 from sklearn.model_selection import GroupKFold
 
 from schemas.workload import GazeSampleData
+from world.gaze import read_gaze_file
 from world.screen import ScreenLayout, load_layout
 
 from .estimator import WorkloadEstimator
@@ -62,28 +62,7 @@ class LabelledSession:
 
 
 # ---- recorded sessions -----------------------------------------------------------------------
-CSV_COLUMNS = ("t_device_s", "x_px", "y_px", "aoi", "pupil_left_mm", "pupil_right_mm", "valid")
-
-
-def read_gaze_file(path: str | Path) -> list[GazeSampleData]:
-    """Gaze samples from a CSV (columns CSV_COLUMNS) or an MCAP trial log (`eyes/gaze`)."""
-    from .adapters import CsvReplaySource, McapReplaySource
-
-    path = Path(path)
-    src = McapReplaySource(path) if path.suffix == ".mcap" else CsvReplaySource(path)
-    return list(src.all_samples())
-
-
-def write_gaze_csv(path: str | Path, samples: Iterable[GazeSampleData]) -> None:
-    with open(path, "w", newline="") as fh:
-        wr = csv.writer(fh)
-        wr.writerow(CSV_COLUMNS)
-        for s in samples:
-            wr.writerow([
-                repr(s.t_device_s), repr(s.x_px), repr(s.y_px), s.aoi,
-                "" if s.pupil_left_mm is None else repr(s.pupil_left_mm),
-                "" if s.pupil_right_mm is None else repr(s.pupil_right_mm), int(s.valid),
-            ])  # fmt: skip
+# The gaze file formats (CSV, MCAP) are shared with the eye-tracker service's replay: world.gaze.
 
 
 class _M(BaseModel):

@@ -10,8 +10,10 @@ from masc.runtime.core import Inputs
 from masc.runtime.inprocess import InProcessRunner
 from schemas import TrialConfig
 from schemas.workload import GazeSample, GazeSampleData, WorkloadEstimate
+from services.eyes.core import EyesCore
+from services.eyes.link import TrackerLink
+from services.eyes.sources import SimulatedEyesSource
 from services.participant.eyes import EyeModel, EyeParams, load_eye_population
-from services.workload.adapters import EyesCore, SimulatedEyesSource, TrackerLink
 from services.workload.core import GAZE, OUT, WorkloadCore
 from services.workload.features import PupilBaseline
 from services.workload.params import load_workload_params

@@ -1,4 +1,5 @@
-"""Eye-tracker adapters: every device publishes the one `GazeSample` type on `eyes/gaze`.
+"""Eye-tracker sources: every device gives the one `GazeSampleData` type (published as
+`GazeSample` on `eyes/gaze` by the service's core).
 
 Sources (each reached by explicit address, never by network discovery):
 
@@ -8,13 +9,9 @@ Sources (each reached by explicit address, never by network discovery):
 * `TobiiProSource`: Tobii Pro SDK (`tobii_research`), tracker by its address
   (e.g. ``tet-tcp://192.168.71.50``), gaze on the calibrated display area.
 * `PupilLabsSource`: Pupil Labs realtime API, device by IP and port.
-* `CsvReplaySource`, `McapReplaySource`: file replay (paced by the caller's clock, or all at once).
-* `SimulatedEyesSource`: the simulated participant's eye model.
-
-`TrackerLink` runs a source: connects, reads, notices loss (an error or silence), reconnects
-with a retry period, and records `LinkEvent`s (connecting / connected / disconnected /
-reconnected / closed). `EyesCore` wraps a link as a core publishing `eyes/gaze` (and link events
-on `eyes/status` once that key is in the topic table).
+* `CsvReplaySource`, `McapReplaySource`: file replay (paced by the caller's clock, or all at once;
+  the file formats are `world.gaze`'s).
+* `SimulatedEyesSource`: an eye model (the simulated participant's) sampled on the caller's clock.
 
 Device libraries are imported lazily, so this module imports without them; a missing library
 raises `DeviceLibraryMissing` with the package to install.
@@ -22,22 +19,17 @@ raises `DeviceLibraryMissing` with the package to install.
 
 from __future__ import annotations
 
-import csv
 import math
 import threading
 from abc import ABC, abstractmethod
 from collections import deque
 from collections.abc import Callable, Iterator
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from masc.runtime.core import Core, Inputs, Output
-from schemas import TOPICS, unstamped
-from schemas.workload import AOI, EyeTrackerStatus, GazeSample, GazeSampleData
+from schemas.workload import GazeSampleData
+from world.gaze import make_sample, read_gaze_csv, read_gaze_mcap
 from world.screen import ScreenLayout, load_layout
-
-_VALID_AOIS = ("driving", "surveillance", "elsewhere")
 
 
 class DeviceLibraryMissing(ImportError):
@@ -46,13 +38,6 @@ class DeviceLibraryMissing(ImportError):
 
 class SourceLost(ConnectionError):
     """The device connection is gone (raised by `GazeSource.read`)."""
-
-
-@dataclass(frozen=True)
-class LinkEvent:
-    t_s: float
-    state: str  # schemas.workload.TrackerLinkState
-    detail: str = ""
 
 
 class GazeSource(ABC):
@@ -69,26 +54,6 @@ class GazeSource(ABC):
 
     def close(self) -> None:  # noqa: B027 - optional for sources without resources
         pass
-
-
-def _pupil(v: Any) -> float | None:
-    if v is None:
-        return None
-    f = float(v)
-    return f if math.isfinite(f) and 0.0 < f <= 12.0 else None
-
-
-def make_sample(
-    layout: ScreenLayout, t: float, x: float | None, y: float | None,
-    pl: float | None, pr: float | None, valid: bool = True,
-) -> GazeSampleData:  # fmt: skip
-    """Sample with its AOI from the layout; a non-finite gaze point makes it invalid."""
-    if not (valid and x is not None and y is not None and math.isfinite(x) and math.isfinite(y)):
-        return GazeSampleData(float(t), 0.0, 0.0, "unknown", _pupil(pl), _pupil(pr), False)
-    return GazeSampleData(
-        float(t), float(x), float(y), layout.aoi_of(float(x), float(y)),
-        _pupil(pl), _pupil(pr), True,
-    )  # fmt: skip
 
 
 # ---- file replay ------------------------------------------------------------------------------
@@ -143,27 +108,11 @@ class CsvReplaySource(_ReplayBase):
         self.device = device
 
     def all_samples(self) -> Iterator[GazeSampleData]:
-        layout = self.layout or (load_layout() if self.recompute else None)
-        with self.path.open(newline="") as fh:
-            for row in csv.DictReader(fh):
-                pl = row.get("pupil_left_mm") or None
-                pr = row.get("pupil_right_mm") or None
-                valid = row["valid"].strip().lower() in ("1", "true", "yes")
-                t, x, y = float(row["t_device_s"]), float(row["x_px"]), float(row["y_px"])
-                if self.recompute and layout is not None:
-                    yield make_sample(layout, t, x, y, _f(pl), _f(pr), valid)
-                else:
-                    raw = row.get("aoi") or "unknown"
-                    aoi: AOI = raw if valid and raw in _VALID_AOIS else "unknown"  # type: ignore[assignment]
-                    yield GazeSampleData(t, x, y, aoi, _pupil(_f(pl)), _pupil(_f(pr)), valid)
-
-
-def _f(v: str | None) -> float | None:
-    return None if v is None or v.strip() == "" else float(v)
+        return read_gaze_csv(self.path, self.layout, self.recompute)
 
 
 class McapReplaySource(_ReplayBase):
-    """`eyes/gaze` messages of an MCAP trial log (masc.runtime.mcaplog.read_log), in file order."""
+    """`eyes/gaze` messages of an MCAP trial log, in file order."""
 
     def __init__(self, path: str | Path, paced: bool = True, key: str = "eyes/gaze",
                  device: str = "mcap-replay") -> None:  # fmt: skip
@@ -173,11 +122,7 @@ class McapReplaySource(_ReplayBase):
         self.device = device
 
     def all_samples(self) -> Iterator[GazeSampleData]:
-        from masc.runtime.mcaplog import read_log
-
-        for key, msg, _log_ns in read_log(self.path, topics=[self.key]):
-            if key == self.key and isinstance(msg, GazeSample):
-                yield msg.data()
+        return read_gaze_mcap(self.path, self.key)
 
 
 # ---- simulated participant ---------------------------------------------------------------------
@@ -471,121 +416,3 @@ class PupilLabsSource(GazeSource):
         if self._thread is not None:
             self._thread.join(timeout=2.0)
             self._thread = None
-
-
-# ---- link supervision ----------------------------------------------------------------------------
-class TrackerLink:
-    """Connects a source, reads it, and reconnects after loss.
-
-    Loss = `read` raising (device error) or no sample for `silence_s` while connected. After a
-    loss or a failed connect it retries every `retry_s`. Events are queued for `drain_events`.
-    """
-
-    def __init__(self, source: GazeSource, retry_s: float = 1.0, silence_s: float = 1.0) -> None:
-        self.source = source
-        self.retry_s = retry_s
-        self.silence_s = silence_s
-        self.connected = False
-        self.ever_connected = False
-        self.reconnects = 0
-        self.samples = 0
-        self._next_try = -math.inf
-        self._last_sample_t: float | None = None
-        self._events: list[LinkEvent] = []
-        self._announced_connecting = False
-
-    def _event(self, t: float, state: str, detail: str = "") -> None:
-        self._events.append(LinkEvent(t, state, detail[:256]))
-
-    def drain_events(self) -> list[LinkEvent]:
-        ev, self._events = self._events, []
-        return ev
-
-    def _lose(self, now: float, why: str) -> None:
-        self.connected = False
-        try:
-            self.source.close()
-        except Exception as exc:  # closing a dead device may fail; the loss is what matters
-            why = f"{why}; close: {exc}"
-        self._event(now, "disconnected", why)
-        self._next_try = now + self.retry_s
-
-    def poll(self, now_s: float) -> list[GazeSampleData]:
-        if not self.connected:
-            if now_s < self._next_try:
-                return []
-            if not self._announced_connecting:
-                self._event(now_s, "connecting", self.source.device)
-                self._announced_connecting = True
-            try:
-                self.source.open()
-            except DeviceLibraryMissing:
-                raise
-            except Exception as exc:  # device absent or refusing: retry later
-                self._next_try = now_s + self.retry_s
-                self._last_error = str(exc)
-                return []
-            self.connected = True
-            self._last_sample_t = now_s
-            if self.ever_connected:
-                self.reconnects += 1
-                self._event(now_s, "reconnected")
-            else:
-                self._event(now_s, "connected")
-            self.ever_connected = True
-        try:
-            out = self.source.read(now_s)
-        except (SourceLost, ConnectionError, OSError) as exc:
-            self._lose(now_s, str(exc) or type(exc).__name__)
-            return []
-        if out:
-            self.samples += len(out)
-            self._last_sample_t = now_s
-        elif self._last_sample_t is not None and now_s - self._last_sample_t > self.silence_s:
-            self._lose(now_s, f"no samples for {self.silence_s:g} s")
-        return out
-
-    def close(self, now_s: float) -> None:
-        if self.connected:
-            self.source.close()
-            self.connected = False
-        self._event(now_s, "closed")
-
-
-class EyesCore(Core):
-    """Publishes a tracker link's samples on `eyes/gaze` (and its link events on `eyes/status`
-    when the topic table has that key). The device I/O lives in the source; this core only
-    converts, so the same shell runs it like any other service."""
-
-    name = "eyes"
-    period_s = TOPICS["eyes/gaze"].period_s  # the rate of its output (topic table)
-    inputs = ()
-
-    def __init__(self, link: TrackerLink) -> None:
-        self.link = link
-        #: recent link events (also published when `eyes/status` exists)
-        self.recent_events: deque[LinkEvent] = deque(maxlen=64)
-        self.status_key = "eyes/status" if "eyes/status" in TOPICS else None
-        self.outputs = ("eyes/gaze",) + ((self.status_key,) if self.status_key else ())
-
-    def _status(self, ev: LinkEvent) -> EyeTrackerStatus:
-        return EyeTrackerStatus(
-            header=unstamped(), device=self.link.source.device[:32], state=ev.state,  # type: ignore[arg-type]
-            detail=ev.detail, samples=self.link.samples, reconnects=self.link.reconnects,
-        )  # fmt: skip
-
-    def step(self, t_s: float, inp: Inputs) -> list[Output]:
-        out: list[Output] = [
-            ("eyes/gaze", GazeSample.from_data(s, self.link.source.device[:32]))
-            for s in self.link.poll(t_s)
-        ]
-        events = self.link.drain_events()
-        self.recent_events.extend(events)
-        if self.status_key:
-            out.extend((self.status_key, self._status(ev)) for ev in events)
-        return out
-
-    def shutdown(self, t_s: float) -> list[Output]:
-        self.link.close(t_s)
-        events = self.link.drain_events()
-        return [(self.status_key, self._status(ev)) for ev in events] if self.status_key else []

@@ -1,4 +1,4 @@
-"""Eye-tracker adapters: file replay (CSV, MCAP), link events, LSL on this machine only."""
+"""Eye-tracker sources: file replay (CSV, MCAP), link events, LSL on this machine only."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 
 from masc.runtime.stamp import stamp
 from schemas.workload import GazeSample, GazeSampleData
-from services.participant.eyes import EyeModel, EyeParams, load_eye_population
-from services.workload.adapters import (
+from services.eyes.link import TrackerLink
+from services.eyes.sources import (
     CsvReplaySource,
     DeviceLibraryMissing,
     GazeSource,
@@ -21,10 +21,9 @@ from services.workload.adapters import (
     SimulatedEyesSource,
     SourceLost,
     TobiiProSource,
-    TrackerLink,
-    make_sample,
 )
-from services.workload.train import write_gaze_csv
+from services.participant.eyes import EyeModel, EyeParams, load_eye_population
+from world.gaze import make_sample, write_gaze_csv
 from world.screen import load_layout
 
 
@@ -158,7 +157,7 @@ LSL_GROUPS = {_hex_le(a) for a in ("224.0.0.183", "239.255.172.215", "224.0.0.1"
 def test_lsl_inlet_on_this_machine_without_multicast():
     """An outlet and the adapter's inlet with the adapter's liblsl configuration (machine scope,
     127.0.0.1 as the only query address): samples flow, and no LSL multicast group is joined."""
-    from services.workload.adapters import configure_lsl
+    from services.eyes.sources import configure_lsl
 
     cfg = configure_lsl()
     assert "ResolveScope = machine" in cfg
