@@ -6,7 +6,9 @@ import argparse
 import json
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 from pydantic import ValidationError
 
@@ -139,9 +141,43 @@ def _trial_plot(out: Path, title: str) -> Path:
     return png
 
 
+#: how often `masc up` says again that the router is out of reach
+UNREACHABLE_SAY_S = 5.0
+
+
+def wait_for_router(
+    endpoints: list[str], poll: Callable[[], object], stop: Any, say: Callable[[str], None]
+) -> bool:
+    """Until one of `endpoints` accepts a TCP connection (or `stop`): says which endpoints are
+    out of reach and why, again every UNREACHABLE_SAY_S, while `poll` keeps this host's
+    processes supervised. True once reachable."""
+    from masc.runtime.launcher import tcp_reachable
+
+    t0 = time.monotonic()
+    next_say = 0.0
+    while not stop.set:
+        why = {e: tcp_reachable(e) for e in endpoints}
+        if any(w is None for w in why.values()):
+            if next_say:
+                say(f"router reachable at {endpoints} after {time.monotonic() - t0:.1f} s")
+            return True
+        if time.monotonic() >= next_say:
+            next_say = time.monotonic() + UNREACHABLE_SAY_S
+            detail = "; ".join(f"{e}: {w}" for e, w in why.items())
+            say(
+                f"cannot reach the router ({detail}); retrying (waiting "
+                f"{time.monotonic() - t0:.0f} s; check the router host, the address, the link)"
+            )
+        poll()
+        stop.event.wait(0.5)
+    return False
+
+
 def cmd_up(a: argparse.Namespace) -> int:
     """Supervise this host's share of a profile until Ctrl-C, SIGTERM or SIGHUP: every process
-    its roles may need, long-lived (each attempt reaches them over the bus)."""
+    its roles may need, long-lived (each attempt reaches them over the bus). A host whose router
+    is out of reach says so and keeps retrying; a lost router (restarted, a cut link) is said
+    and its return too."""
     from masc.lab.processes import PROCESSES
     from masc.runtime.bus import Bus, open_session
     from masc.runtime.launcher import Launcher, load_profile
@@ -151,31 +187,53 @@ def cmd_up(a: argparse.Namespace) -> int:
     profile = load_profile(a.profile)
     args = {"recorder": ["--data", a.data]}
     launcher = Launcher(
-        profile, PROCESSES, None, Path(a.workdir), "realtime", a.port, args, host=a.host
-    )
+        profile, PROCESSES, None, Path(a.workdir), "realtime", a.port, args, host=a.host,
+        connect=a.connect or None, run_router=False if a.no_router else None,
+    )  # fmt: skip
     stop = StopFlag()
     stop.install()
     launcher.start()
+    where = f"host {a.host}" if a.host else "this machine"
+    router = f"router on {launcher.router_endpoints}" if launcher.router else "no router here"
     print(
-        f"profile {profile.name}: router on {launcher.router_endpoints}; Ctrl-C stops", flush=True
+        f"profile {profile.name} ({where}): {router}; connecting to "
+        f"{launcher.bus_args.connect}; Ctrl-C stops",
+        flush=True,
     )
+
+    def say(text: str) -> None:
+        print(f"masc up: {text}", flush=True)
+
     last: dict[str, str] = {}
+
+    def poll() -> list:
+        states = launcher.poll()
+        for s in states:
+            if last.get(s.name) != s.state:
+                print(f"{s.name:18s} {s.state:10s} pid={s.pid} restarts={s.restarts}", flush=True)
+                last[s.name] = s.state
+        return states
+
     try:
+        if not wait_for_router(launcher.bus_args.connect, poll, stop, say):
+            return 0
         with open_session(launcher.bus_args) as session:
             bus = Bus(session, "launcher", "")
             launcher.attach(bus)  # heartbeats: hung processes found, the supervisor's own sent
             next_states = 0.0
+            connected = True
+            lost_at = 0.0
             while not stop.set:
-                states = launcher.poll()
-                for s in states:
-                    if last.get(s.name) != s.state:
-                        print(
-                            f"{s.name:18s} {s.state:10s} pid={s.pid} restarts={s.restarts}",
-                            flush=True,
-                        )
-                        last[s.name] = s.state
+                states = poll()
                 if time.monotonic() >= next_states:
                     next_states = time.monotonic() + 1.0
+                    now_connected = bool(list(session.info.routers_zid()))
+                    if connected and not now_connected:
+                        lost_at = time.monotonic()
+                        say(f"router lost ({launcher.bus_args.connect}); retrying")
+                    elif not connected and now_connected:
+                        say(f"router back after {time.monotonic() - lost_at:.1f} s")
+                    connected = now_connected
                     bus.publish(
                         "system/processes",
                         ProcessStates(header=unstamped(), profile=profile.name, processes=states),
@@ -218,6 +276,14 @@ def up_main(argv: list[str]) -> int:
     p.add_argument("--workdir", default="runs/up", help="the processes' own logs")
     p.add_argument("--data", default="runs/lab", help="where the recorder writes attempts")
     p.add_argument("--host", default=None, help="start only this host's processes of the profile")
+    p.add_argument(
+        "--connect", action="append", default=[],
+        help="router endpoint of this host (default: the profile's), e.g. tcp/10.0.0.1:7447",
+    )  # fmt: skip
+    p.add_argument(
+        "--no-router", action="store_true",
+        help="do not start the router here (it runs under a unit of its own: deploy/systemd)",
+    )  # fmt: skip
     return cmd_up(p.parse_args(argv))
 
 

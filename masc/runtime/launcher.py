@@ -51,6 +51,31 @@ def with_port(endpoint: str, port: int | None) -> str:
     return f"{head}:{port}"
 
 
+def local_endpoint(endpoint: str) -> str:
+    """The endpoint a process on the router's own host connects to: a router listening on every
+    interface (0.0.0.0, [::]) is reached on loopback."""
+    proto, _, rest = endpoint.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]"):
+        host = "127.0.0.1" if host == "0.0.0.0" else "[::1]"
+    return f"{proto}/{host}:{port}"
+
+
+def tcp_reachable(endpoint: str, timeout_s: float = 1.0) -> str | None:
+    """None when a TCP connection to `endpoint` (tcp/HOST:PORT) opens, else why not."""
+    import socket
+
+    proto, _, rest = endpoint.partition("/")
+    host, _, port = rest.rpartition(":")
+    if proto != "tcp" or not port.isdigit():
+        return None  # not a TCP endpoint: left to Zenoh
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return None
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
+
+
 @dataclass
 class Proc:
     name: str
@@ -100,7 +125,12 @@ class Launcher:
         port: int | None = None,
         process_args: dict[str, list[str]] | None = None,
         host: str | None = None,
+        connect: Sequence[str] | None = None,
+        run_router: bool | None = None,
     ) -> None:
+        """`connect`: the router endpoints this host's processes connect to (default: the
+        profile's); `run_router`: whether this launcher starts the router (default: when the
+        profile places it on this host; False where it runs under a unit of its own)."""
         self.profile = profile
         self.table = list(table)
         self.cfg = cfg
@@ -108,9 +138,18 @@ class Launcher:
         self.run_mode = run_mode
         self.port = port
         self.host = host
-        listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
+        router = profile.router
+        listen = router.listen if router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
-        self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints))
+        here = router is not None and (host is None or router.host == host)
+        self.run_router = here if run_router is None else run_router and router is not None
+        if connect:
+            endpoints = list(connect)
+        elif here or router is None or not router.connect:
+            endpoints = [local_endpoint(e) for e in self.router_endpoints]
+        else:
+            endpoints = [with_port(e, port) for e in router.connect]
+        self.bus_args = BusArgs(mode="client", connect=endpoints)
         self.entries = [
             e
             for e in profile.select(self.table, cfg, host)
@@ -162,8 +201,7 @@ class Launcher:
         self.logs.mkdir(parents=True, exist_ok=True)
         if self.cfg is not None:
             self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
-        router = self.profile.router
-        if router is not None and (self.host is None or router.host == self.host):
+        if self.run_router:
             argv = [sys.executable, "-m", "masc.runtime.router"]
             for ep in self.router_endpoints:
                 argv += ["--listen", ep]
@@ -187,6 +225,10 @@ class Launcher:
     def _spawn(self, p: Proc) -> None:
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
+        # where a process runs, for what it does per host (the time base: the sim host's clock
+        # is the reference, every other host estimates its offset to it)
+        env["MASC_HOST"] = self.host or "local"
+        env["MASC_ROLES"] = ",".join(sorted(self.profile.roles_of(self.host)))
         fh = open(p.log_path, "ab")  # noqa: SIM115 - owned by the child
         p.popen = subprocess.Popen(
             p.argv,
@@ -297,4 +339,12 @@ class Launcher:
         self.stop()
 
 
-__all__ = ["Launcher", "Proc", "Profile", "load_profile", "with_port"]
+__all__ = [
+    "Launcher",
+    "Proc",
+    "Profile",
+    "load_profile",
+    "local_endpoint",
+    "tcp_reachable",
+    "with_port",
+]

@@ -72,6 +72,9 @@ class RouterSpec(_P):
     listen: list[str]
     #: the host whose launcher starts the router (the others connect to it)
     host: str = "local"
+    #: the endpoints the other hosts' processes connect to (default: `listen`); `masc up
+    #: --connect` overrides them on a host
+    connect: list[str] = Field(default_factory=list)
 
 
 class HostSpec(_P):
