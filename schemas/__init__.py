@@ -23,6 +23,7 @@ from .system import (
     StepAck,
     TrialControl,
 )
+from .timebase import ClockReply, ClockRequest, ClockStatus
 from .topics import TOPICS, TopicSpec, topic
 from .trial import TrialConfig
 from .vehicle import VehicleEvent, VehicleState
@@ -35,6 +36,9 @@ __all__ = [
     "ArbiterOutput",
     "AttemptInfo",
     "AutonomyPlan",
+    "ClockReply",
+    "ClockRequest",
+    "ClockStatus",
     "ClockTick",
     "Consolidation",
     "DisplayStatus",

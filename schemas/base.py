@@ -32,7 +32,12 @@ class Header(Strict):
     #: bounded so that every field fits the log's 64-bit times (a larger value is refused by the
     #: decoder instead of failing the recorder)
     t_mono_ns: Annotated[
-        int, Field(ge=0, le=2**63 - 1, description="publisher's monotonic clock at publish, ns")
+        int,
+        Field(
+            ge=0,
+            le=2**63 - 1,
+            description="publish time on the lab's time base (the sim host's monotonic clock), ns",
+        ),
     ]
     t_sim_s: Annotated[
         float, Field(ge=0.0, le=1e9, description="simulated trial time at publish, s")

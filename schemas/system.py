@@ -84,6 +84,11 @@ class ServiceStatus(Message):
     rejected: dict[Name, Annotated[int, Field(ge=0)]]
     seq_gaps: dict[Name, Annotated[int, Field(ge=0)]]
     inputs: dict[Name, InputStatus]
+    #: this host's clock against the lab's time base (system/clock): offset to the reference
+    #: clock, the round trip it was measured with, its drift (None where not measured)
+    clock_offset_ms: Annotated[float, Field(ge=-1e10, le=1e10)] | None = None
+    clock_rtt_ms: NonNeg | None = None
+    clock_drift_ppm: Annotated[float, Field(ge=-1e4, le=1e4)] | None = None
 
 
 #: A relative folder under the recorder's data folder: ``logs/<participant>/<trial id>`` or a
@@ -116,7 +121,8 @@ class TrialControl(Message):
 
     - ``prepare``: build your core for this attempt (``config``) if you are one of
       ``processes`` (empty: every process), report ``ready``;
-    - ``start``: run from the trial epoch ``t0_mono_ns`` (the runner host's monotonic clock);
+    - ``start``: run from the trial epoch ``t0_mono_ns`` (on the lab's time base: the sim host's
+      monotonic clock; each host adds its offset, schemas/timebase.py);
     - ``stop`` / ``restart`` / ``abort``: end the attempt now (zero torque, logs finished) and
       go back to idle; the reason is logged. Only ``header.trial_id``'s attempt is concerned;
     - ``resume``: the experimenter lets the torque path engage again after a fault."""

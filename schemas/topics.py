@@ -30,6 +30,7 @@ from .system import (
     StepAck,
     TrialControl,
 )
+from .timebase import ClockReply, ClockRequest, ClockStatus
 from .vehicle import VehicleEvent, VehicleState
 from .wheel import HumanTorque, WheelCommand, WheelState
 from .workload import EyeTrackerStatus, GazeSample, WorkloadEstimate
@@ -41,7 +42,9 @@ class TopicSpec:
     type: type[Message]
     rate_hz: float  # expected rate; 0 for aperiodic (events)
     logged: bool
-    publishers: tuple[str, ...]  # services allowed to publish; "*" = any
+    #: services allowed to publish; "*" = any; "name_*" = every identity with that prefix (one
+    #: per host: the time base's followers)
+    publishers: tuple[str, ...]
     deadline_s: float | None = None  # input considered stale after this; default 10 periods
     #: a message for every trial (the emergency stop, process states): every inbox takes it
     #: whatever trial it is about
@@ -58,7 +61,9 @@ class TopicSpec:
         return 10.0 / self.rate_hz if self.rate_hz > 0 else None
 
     def may_publish(self, source: str) -> bool:
-        return "*" in self.publishers or source in self.publishers
+        if "*" in self.publishers or source in self.publishers:
+            return True
+        return any(p.endswith("_*") and source.startswith(p[:-1]) for p in self.publishers)
 
 
 _T = TopicSpec
@@ -86,6 +91,17 @@ TOPICS: dict[str, TopicSpec] = {
         _T("system/processes", ProcessStates, 1.0, True, ("launcher", "runner"), any_trial=True),
         _T("system/status", ServiceStatus, 1.0, True, ("*",)),
         _T("system/heartbeat", Heartbeat, 5.0, False, ("*",), deadline_s=1.0, any_trial=True),
+        _T("system/clock_request", ClockRequest, 4.0, False, ("timesync_*",), any_trial=True),
+        _T("system/clock_reply", ClockReply, 4.0, False, ("timebase",), any_trial=True),
+        _T(
+            "system/clock",
+            ClockStatus,
+            0.5,
+            True,
+            ("timebase", "timesync_*"),
+            deadline_s=10.0,
+            any_trial=True,
+        ),
         _T("trial/control", TrialControl, 0.0, True, ("runner", "experimenter_api", "launcher")),
         _T("recorder/attempt", RecorderReport, 0.0, False, ("recorder",)),
         _T(

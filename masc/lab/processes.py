@@ -84,6 +84,14 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         doc="the driver display (3D view in a browser); keyboard/gamepad steering for a person",
     ),
     P(
+        "clock",
+        "masc.runtime.timebase",
+        kind="program",
+        roles=("sim", "eye", "experimenter"),
+        realtime_only=True,
+        doc="the lab's time base: the reference on the sim host, the offset estimate elsewhere",
+    ),
+    P(
         "foxglove_bridge",
         "services.foxglove_bridge",
         kind="program",

@@ -23,6 +23,7 @@ from masc.lab.session import Outcome, TrialDue
 from masc.runtime.bus import Bus
 from masc.runtime.launcher import Launcher
 from masc.runtime.processes import ProcessEntry, Profile
+from masc.runtime.timebase import HostClock
 from schemas import (
     AttemptInfo,
     ProcessStates,
@@ -106,6 +107,8 @@ class RealtimeExecutor:
         self.on_tick = on_tick
         self.progress = progress
         self._next_states = 0.0
+        # the attempt's epoch is announced on the lab's time base (the sim host's clock)
+        self.clock = HostClock(bus)
         if supervisor is not None:
             supervisor.attach(bus)  # heartbeats: hung processes found, the supervisor's own sent
 
@@ -213,7 +216,8 @@ class RealtimeExecutor:
                         ended = (req[0], req[1])
                         break
                 self._publish_states()
-                if set(cores) <= ready and (go or (self.start_on == "pedal" and pedal_seen)):
+                started = go or (self.start_on == "pedal" and pedal_seen)
+                if set(cores) <= ready and started and self.clock.known:
                     break
                 if not set(cores) <= ready:
                     missing = sorted(set(cores) - ready)
@@ -230,12 +234,12 @@ class RealtimeExecutor:
                 return self._close(trial, ended, times, info, 0.0, report_in)
             times["ready"] = time.monotonic()
             # -- run -----------------------------------------------------------------------------
-            t0_ns = time.monotonic_ns() + int(self.start_delay_s * 1e9)
+            t0_ns = self.clock.now_ref_ns() + int(self.start_delay_s * 1e9)
             start = TrialControl(
                 header=unstamped(), command="start", t0_mono_ns=t0_ns, config=cfg,
                 processes=names, attempt=info,
             )  # fmt: skip
-            times["start"] = t0_ns / 1e9
+            times["start"] = self.clock.to_local_ns(t0_ns) / 1e9  # this host's clock
             next_say = 0.0
             hit = False
             lost: RecorderReport | None = None
@@ -245,7 +249,7 @@ class RealtimeExecutor:
             vehicle_runs = self._restarts("vehicle")
             while True:
                 now = time.monotonic()
-                t = (time.monotonic_ns() - t0_ns) / 1e9
+                t = (self.clock.now_ref_ns() - t0_ns) / 1e9
                 if now >= next_say:  # repeated so that a restarted service rejoins the epoch
                     next_say = now + 1.0
                     say(start)

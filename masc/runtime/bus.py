@@ -112,11 +112,12 @@ class Publisher:
         """Stamp and send; `trial_id` overrides the bus's current trial (a long-lived service
         reports on an attempt it is prepared for while it still runs between attempts)."""
         self.seq += 1
+        t_ns = time.monotonic_ns()
         stamp(
             msg,
             seq=self.seq,
             t_sim_s=t_sim_s,
-            t_mono_ns=time.monotonic_ns(),
+            t_mono_ns=t_ns + self.bus.clock_offset(t_ns) if self.bus.clock_offset else t_ns,
             trial_id=self.bus.trial_id if trial_id is None else trial_id,
             source=self.bus.service,
         )
@@ -231,6 +232,9 @@ class Bus:
         self.namespace = namespace
         self._pubs: dict[str, Publisher] = {}
         self._token: zenoh.LivelinessToken | None = None
+        #: this host's offset to the lab's time base (masc.runtime.timebase.HostClock.offset_ns):
+        #: headers carry publish times on the time base (None: this host is the reference)
+        self.clock_offset: Callable[[int], int] | None = None
 
     def publisher(self, key: str) -> Publisher:
         if key not in self._pubs:

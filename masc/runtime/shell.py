@@ -26,6 +26,7 @@ from masc.runtime.bus import Bus, Received
 from masc.runtime.core import Core, Inputs
 from masc.runtime.heartbeat import Beat
 from masc.runtime.ratekeeper import RateKeeper
+from masc.runtime.timebase import HostClock
 from schemas import TOPICS, ClockTick, ServiceStatus, StepAck, TrialConfig, TrialControl, unstamped
 from schemas.system import InputStatus
 
@@ -122,19 +123,27 @@ def run_realtime(
     process: str = "",
     status_bus: Bus | None = None,
     beat: Callable[[], None] | None = None,
+    clock_offset: Callable[[int], int] | None = None,
 ) -> ShellResult:
-    """Real-time loop of one core from the trial epoch `t0_mono_ns` (this host's monotonic
-    clock) until the process stops, `max_time_s`, or `end()` returns a reason. Inputs are the
-    samples received since the last loop; `system/status` is published at 1 Hz (on
-    `status_bus` when given: the process's own identity)."""
+    """Real-time loop of one core from the trial epoch `t0_mono_ns` until the process stops,
+    `max_time_s`, or `end()` returns a reason. Inputs are the samples received since the last
+    loop; `system/status` is published at 1 Hz (on `status_bus` when given: the process's own
+    identity).
+
+    The epoch is on the lab's time base (masc.runtime.timebase): `clock_offset(local_ns)` is
+    this host's offset to it (None: this host is the reference), so the trial time of every
+    host is the same number at the same instant."""
     inp = Inputs(core.inputs, core.deadlines)
     inbox = bus.inbox(core.inputs) if core.inputs else None
     for key in core.outputs:
         bus.publisher(key)
     sbus = status_bus or bus
 
+    def on_time_base(local_ns: int) -> int:
+        return local_ns + clock_offset(local_ns) if clock_offset is not None else local_ns
+
     def now() -> float:
-        return (time.monotonic_ns() - t0_mono_ns) / 1e9
+        return (on_time_base(time.monotonic_ns()) - t0_mono_ns) / 1e9
 
     ended_by = "stop"
     # wait for the trial epoch (the runner sets it a little in the future)
@@ -154,7 +163,8 @@ def run_realtime(
             t = now()
             if inbox is not None:
                 for r in inbox.poll():
-                    inp.deliver(r.key, r.msg, (r.t_recv_mono_ns - t0_mono_ns) / 1e9)
+                    t_recv = (on_time_base(r.t_recv_mono_ns) - t0_mono_ns) / 1e9
+                    inp.deliver(r.key, r.msg, t_recv)
             for key, msg in core.step(t, inp):
                 bus.publish(key, msg, t)
             inp.clear_queues()
@@ -202,11 +212,14 @@ class _Attempts:
         identity: str,
     ) -> None:
         self.factory, self.argv, self.session, self.ns, self.name = factory, argv, session, ns, name
+        self.clock: HostClock | None = None
         # one Bus per identity for the life of the process: its publishers' sequence numbers
         # run on from attempt to attempt (a second publisher of the same key and source would
         # start again at 1 and its messages be refused as old)
         self.buses: dict[str, Bus] = {}
         self.ctl_bus = self.bus(name)
+        # this host's offset to the lab's time base: an attempt's epoch is on it
+        self.clock = HostClock(self.ctl_bus)
         self.inbox = self.ctl_bus.inbox(("trial/control",), any_trial=True)
         # presence for the life of the process, under the identity its cores publish as
         self.presence = self.bus(identity)
@@ -225,6 +238,8 @@ class _Attempts:
         b = self.buses.get(identity)
         if b is None:
             b = self.buses[identity] = Bus(self.session, identity, "", self.ns)
+            if self.clock is not None and not self.clock.reference:
+                b.clock_offset = self.clock.offset_ns
         if trial is not None:
             b.trial_id = trial
         return b
@@ -300,6 +315,8 @@ class _Attempts:
             self.next_status = now + STATUS_PERIOD_S
             ready = self.prepared[1] if self.prepared is not None else None
             trial = self.prepared[0] if self.prepared is not None else ""
+            if self.clock is not None and not self.clock.known:
+                ready = None  # not ready before this host knows the time base
             st = status_message(
                 ready, None, None, 0.0, {}, {}, self.name, "ready" if ready else state
             )
@@ -322,9 +339,17 @@ class _Attempts:
 
         return end
 
+    @property
+    def clock_offset(self) -> Callable[[int], int] | None:
+        if self.clock is None or self.clock.reference:
+            return None
+        return self.clock.offset_ns
+
     def close(self) -> None:
         self._drop_prepared()
         self.inbox.undeclare()
+        if self.clock is not None:
+            self.clock.close()
         for b in self.buses.values():
             b.close()
 
@@ -375,7 +400,8 @@ def serve(
             try:
                 run_realtime(core, att.bus(core.name, trial), start.t0_mono_ns, stop,
                              end=att.end_of(trial), process=process,
-                             status_bus=att.ctl_bus, beat=att.beat)  # fmt: skip
+                             status_bus=att.ctl_bus, beat=att.beat,
+                             clock_offset=att.clock_offset)  # fmt: skip
                 if getattr(core, "exit_requested", False):
                     break  # the torque path lost its supervisor: stopped, now the process ends
             finally:

@@ -157,6 +157,13 @@ def _fields(key: str, i: int, t: float) -> dict:
         return dict(process="vehicle", pid=123)
     if key == "system/estop":
         return dict(active=True, reason="test")
+    if key == "system/clock_request":
+        return dict(host="eye", exchange=i, t1_ns=1000 + i)
+    if key == "system/clock_reply":
+        return dict(host="eye", exchange=i, t1_ns=1000 + i, t2_ns=5000 + i, t3_ns=5100 + i)
+    if key == "system/clock":
+        return dict(host="eye", reference=False, offset_ns=-10_800 * 10**9, at_local_ns=10**9,
+                    rtt_ns=300_000, drift_ppm=0.5, exchanges=8 * i, converged=True)  # fmt: skip
     if key == "participant/report":
         return dict(values={"tlx_raw": 40.0, "trust_scale": 5.0})
     if key == "display/status":
@@ -180,4 +187,5 @@ def _fields(key: str, i: int, t: float) -> dict:
 def sample_message(key: str, i: int = 1, t: float = 0.0) -> schemas.Message:
     spec = schemas.topic(key)
     source = next((p for p in spec.publishers if p != "*"), "runner")
+    source = source.replace("_*", "_eye")  # one identity per host: the eye host's
     return spec.type(header=header(i, t, source), **_fields(key, i, t))

@@ -81,7 +81,7 @@ def test_eye_host_waits_for_the_router_and_recovers_its_restart(tmp_path):
         out.wait("retrying (waiting 5 s", 15, after=t_first)  # said again, still trying
         r = router(port)
         out.wait("router reachable", 15)
-        assert states_of(port, "lab", 20) == {"eyes", "workload"}
+        assert states_of(port, "lab", 20) == {"eyes", "workload", "clock"}
         # the router dies and comes back: said, and recovered without anyone's help
         r.send_signal(signal.SIGKILL)
         r.wait(5)
@@ -90,7 +90,7 @@ def test_eye_host_waits_for_the_router_and_recovers_its_restart(tmp_path):
         time.sleep(1.0)
         r = router(port)
         out.wait("router back", 20, after=t_kill)
-        assert states_of(port, "lab", 20) == {"eyes", "workload"}
+        assert states_of(port, "lab", 20) == {"eyes", "workload", "clock"}
         assert up.poll() is None
     finally:
         up.send_signal(signal.SIGINT)

@@ -60,7 +60,7 @@ def test_profiles_place_processes_by_role(tmp_path):
         }
     )
     cfg = TrialConfig()
-    assert [e.name for e in prof.select(PROCESSES, cfg, "eye")] == ["workload"]
+    assert [e.name for e in prof.select(PROCESSES, cfg, "eye")] == ["workload", "clock"]
     sim = [e.name for e in prof.select(PROCESSES, cfg, "sim")]
     assert "workload" not in sim and "vehicle" in sim
     assert sorted([*sim, "workload"]) == sorted(e.name for e in prof.select(PROCESSES, cfg))
@@ -68,7 +68,7 @@ def test_profiles_place_processes_by_role(tmp_path):
     eye = Launcher(prof, PROCESSES, cfg, tmp_path, host="eye")
     eye.start()
     try:
-        assert eye.router is None and [p.name for p in eye.procs] == ["workload"]
+        assert eye.router is None and [p.name for p in eye.procs] == ["workload", "clock"]
     finally:
         eye.stop()
     sim_l = Launcher(prof, PROCESSES, cfg, tmp_path / "s", host="sim")

@@ -26,13 +26,13 @@ def names(profile, host, cfg=None):
 def test_each_role_runs_its_share(lab):
     assert names(lab, "sim") == {
         "vehicle", "wheel_gateway", "arbiter", "autonomy", "driver", "participant",
-        "surveillance", "recorder", "surveillance_page", "display",
+        "surveillance", "recorder", "surveillance_page", "display", "clock",
     }  # fmt: skip
-    assert names(lab, "eye") == {"eyes", "workload"}
-    assert names(lab, "experimenter") == {"foxglove_bridge"}
+    assert names(lab, "eye") == {"eyes", "workload", "clock"}
+    assert names(lab, "experimenter") == {"foxglove_bridge", "clock"}
     # a person's trial with the task: the tracker runs on the eye host, nothing simulated
     person = TrialConfig(driver="human", workload="estimator", urgency="high")
-    assert names(lab, "eye", person) == {"eyes", "workload"}
+    assert names(lab, "eye", person) == {"eyes", "workload", "clock"}
     assert "participant" not in names(lab, "sim", person)
     every = set().union(*(names(lab, h) for h in lab.hosts))
     assert every == {e.name for e in PROCESSES}, "every process has a host"
