@@ -23,7 +23,7 @@ from .system import (
     StepAck,
     TrialControl,
 )
-from .timebase import ClockReply, ClockRequest, ClockStatus
+from .timebase import ClockReply, ClockRequest, ClockStatus, MarkerSeen, SyncMarker
 from .topics import TOPICS, TopicSpec, topic
 from .trial import TrialConfig
 from .vehicle import VehicleEvent, VehicleState
@@ -47,6 +47,7 @@ __all__ = [
     "Header",
     "Heartbeat",
     "HumanTorque",
+    "MarkerSeen",
     "Message",
     "ProcessInfo",
     "ProcessStates",
@@ -61,6 +62,7 @@ __all__ = [
     "SurveillanceResponse",
     "SurveillanceScreen",
     "SurveillanceSet",
+    "SyncMarker",
     "TopicSpec",
     "TrialConfig",
     "TrialControl",

@@ -56,3 +56,20 @@ class ClockStatus(Message):
     drift_ppm: Annotated[float, Field(ge=-1e4, le=1e4)]
     exchanges: Annotated[int, Field(ge=0)]
     converged: bool
+
+
+class SyncMarker(Message):
+    """A synchronisation marker (an event of the sim host: a stimulus, a trigger, a test's
+    probe) published at a known time on the time base (`header.t_mono_ns`); every host that
+    records a stream of its own echoes it into that stream (the eye tracker: `eyes/marker`), so
+    the alignment of two hosts' streams can be read off a log."""
+
+    label: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]{1,64}$")]
+
+
+class MarkerSeen(Message):
+    """A marker as another host saw it: `t_seen_s` the trial time (on that host's view of the
+    time base) at which the marker reached it."""
+
+    label: Annotated[str, Field(min_length=1, max_length=64, pattern=r"^[A-Za-z0-9_.:-]{1,64}$")]
+    t_seen_s: Annotated[float, Field(ge=-1e6, le=1e9)]

@@ -30,7 +30,7 @@ from .system import (
     StepAck,
     TrialControl,
 )
-from .timebase import ClockReply, ClockRequest, ClockStatus
+from .timebase import ClockReply, ClockRequest, ClockStatus, MarkerSeen, SyncMarker
 from .vehicle import VehicleEvent, VehicleState
 from .wheel import HumanTorque, WheelCommand, WheelState
 from .workload import EyeTrackerStatus, GazeSample, WorkloadEstimate
@@ -79,6 +79,8 @@ TOPICS: dict[str, TopicSpec] = {
         _T("autonomy/plan", AutonomyPlan, 10.0, True, ("autonomy",), deadline_s=3.0),
         _T("autonomy/speed_limit", SpeedLimit, 10.0, True, ("autonomy",)),
         _T("eyes/gaze", GazeSample, 30.0, True, ("eyes", "driver")),
+        _T("eyes/marker", MarkerSeen, 0.0, True, ("eyes",)),
+        _T("sync/marker", SyncMarker, 0.0, True, ("runner", "experimenter_api", "vehicle")),
         _T("eyes/status", EyeTrackerStatus, 1.0, True, ("eyes",), deadline_s=3.0),
         _T("workload/estimate", WorkloadEstimate, 10.0, True, ("workload",), deadline_s=1.0),
         _T("surveillance/set", SurveillanceSet, 0.0, True, ("surveillance",)),

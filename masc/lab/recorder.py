@@ -150,7 +150,10 @@ class Recorder:
 
     def write(self, r: Received) -> None:
         rec = self.cur
-        if rec is None or rec.writer is None or r.msg.header.trial_id != rec.trial_id:
+        # a topic of every trial (the clocks, the stop, process states) goes into the log of the
+        # attempt under way whatever trial it names
+        ours = r.msg.header.trial_id == rec.trial_id if rec is not None else False
+        if rec is None or rec.writer is None or not (ours or TOPICS[r.key].any_trial):
             self.other["other-trial"] += 1
             return
         try:
@@ -161,6 +164,11 @@ class Recorder:
             if self.notes[type(exc).__name__] == 0:
                 print(f"recorder: cannot write a {r.key} message: {exc!r}", file=sys.stderr)
             self.notes[type(exc).__name__] += 1
+
+    def due(self, now: float) -> bool:
+        """The attempt under way has ended and its log is to be finished now."""
+        rec = self.cur
+        return rec is not None and rec.ends_at is not None and now >= rec.ends_at
 
     def finish(self, now: float, force: bool = False) -> None:
         rec = self.cur
@@ -241,7 +249,12 @@ def main(argv: list[str] | None = None) -> int:
                         rec.control(r.msg, now)
                 for r in data.poll():
                     rec.write(r)
-                rec.finish(time.monotonic())
+                if rec.due(time.monotonic()):
+                    # the log's fsync and its metrics block for seconds on a long attempt:
+                    # announced, so that the supervisor does not take it for a hang
+                    beat.busy()
+                    rec.finish(time.monotonic())
+                    beat.busy(0.0)
                 if now >= next_status:
                     next_status = now + 1.0
                     st = status_message(None, None, None, 0.0, refusals(), dict(data.seqs.gaps),

@@ -74,10 +74,12 @@ class Inputs:
         self.trackers = {k: InputTracker(k, stale_after_s=overrides.get(k)) for k in keys}
         self._latest: dict[str, Message | None] = {k: None for k in self.trackers}
         self._queue: dict[str, list[Message]] = {k: [] for k in self.trackers}
+        self._times: dict[str, list[float]] = {k: [] for k in self.trackers}
 
     def deliver(self, key: str, msg: Message, t_recv_s: float) -> None:
         self._latest[key] = msg
         self._queue[key].append(msg)
+        self._times[key].append(t_recv_s)
         self.trackers[key].update(t_recv_s, msg)
 
     def latest(self, key: str) -> Message | None:
@@ -90,11 +92,19 @@ class Inputs:
     def drain(self, key: str) -> list[Message]:
         q = self._queue[key]
         self._queue[key] = []
+        self._times[key] = []
         return q
+
+    def drain_timed(self, key: str) -> list[tuple[Message, float]]:
+        """The new messages of `key` with the trial time each was received at."""
+        out = list(zip(self._queue[key], self._times[key], strict=True))
+        self.drain(key)
+        return out
 
     def clear_queues(self) -> None:
         for k in self._queue:
             self._queue[k] = []
+            self._times[k] = []
 
 
 class Core(ABC):

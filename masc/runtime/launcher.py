@@ -24,6 +24,8 @@ from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
 STOP_GRACE_S = 3.0
+#: no heartbeat of any process of this host for this long: the bus is silent, not a process hung
+BUS_SILENT_S = 0.5
 _PR_SET_PDEATHSIG = 1
 
 
@@ -162,6 +164,7 @@ class Launcher:
         self.process_args = process_args or {}
         self._beats: Inbox | None = None
         self._beat: Beat | None = None
+        self._any_beat_at = 0.0
 
     def attach(self, bus: Bus) -> None:
         """Watch the processes' heartbeats on `bus` (a hung process is killed and restarted) and
@@ -259,9 +262,15 @@ class Launcher:
                 if p is not None and p.popen is not None and r.msg.pid == p.popen.pid:  # type: ignore[attr-defined]
                     p.beat_at = r.t_recv_mono_ns / 1e9
                     p.late_after = late_after(r.msg.busy_s)  # type: ignore[attr-defined]
+                    self._any_beat_at = p.beat_at
+            # The beats travel through the router: when none of this host's processes is heard
+            # (a cut link to another host's router, a stalled router), the bus is what stopped,
+            # not they; a hang is judged only while some other beat still gets through.
+            bus_ok = now - self._any_beat_at < BUS_SILENT_S
             for p in self.procs:
                 if (
-                    p.state == "running"
+                    bus_ok
+                    and p.state == "running"
                     and p.beat_at is not None
                     and now - p.beat_at > p.late_after
                     and p.popen is not None

@@ -220,6 +220,8 @@ class _Attempts:
         self.ctl_bus = self.bus(name)
         # this host's offset to the lab's time base: an attempt's epoch is on it
         self.clock = HostClock(self.ctl_bus)
+        if not self.clock.reference:
+            self.ctl_bus.clock_offset = self.clock.offset_ns
         self.inbox = self.ctl_bus.inbox(("trial/control",), any_trial=True)
         # presence for the life of the process, under the identity its cores publish as
         self.presence = self.bus(identity)

@@ -13,7 +13,7 @@ from __future__ import annotations
 from collections import deque
 
 from masc.runtime.core import Core, Inputs, Output
-from schemas import TOPICS, unstamped
+from schemas import TOPICS, MarkerSeen, SyncMarker, unstamped
 from schemas.workload import EyeTrackerStatus, GazeSample
 
 from .link import LinkEvent, TrackerLink
@@ -21,6 +21,8 @@ from .sources import DeviceLibraryMissing
 
 GAZE = "eyes/gaze"
 STATUS = "eyes/status"
+MARKER = "sync/marker"
+SEEN = "eyes/marker"
 STATUS_PERIOD_S = TOPICS[STATUS].period_s
 
 
@@ -29,8 +31,10 @@ class EyesCore(Core):
 
     name = "eyes"
     period_s = TOPICS[GAZE].period_s  # the rate of its output (topic table)
-    inputs = ()
-    outputs = (GAZE, STATUS)
+    #: the sim host's synchronisation markers, echoed into this host's stream with the trial
+    #: time they arrived at (a tracker with an event input would get them too)
+    inputs = (MARKER,)
+    outputs = (GAZE, STATUS, SEEN)
 
     def __init__(self, link: TrackerLink) -> None:
         self.link = link
@@ -61,6 +65,9 @@ class EyesCore(Core):
                 self.missing = str(exc)
                 self.link.event(t_s, "disconnected", self.missing)
         out: list[Output] = [(GAZE, GazeSample.from_data(s, self.device)) for s in samples]
+        for m, t_seen in inp.drain_timed(MARKER):
+            if isinstance(m, SyncMarker):
+                out.append((SEEN, MarkerSeen(header=unstamped(), label=m.label, t_seen_s=t_seen)))
         events = self.link.drain_events()
         self.recent_events.extend(events)
         out.extend((STATUS, self._status(t_s, ev.state, ev.detail)) for ev in events)

@@ -157,6 +157,10 @@ def _fields(key: str, i: int, t: float) -> dict:
         return dict(process="vehicle", pid=123)
     if key == "system/estop":
         return dict(active=True, reason="test")
+    if key == "sync/marker":
+        return dict(label=f"m{i}")
+    if key == "eyes/marker":
+        return dict(label=f"m{i}", t_seen_s=t)
     if key == "system/clock_request":
         return dict(host="eye", exchange=i, t1_ns=1000 + i)
     if key == "system/clock_reply":

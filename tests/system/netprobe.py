@@ -26,8 +26,9 @@ def main() -> None:
             if time.monotonic() >= next_say:
                 next_say = time.monotonic() + 1.0
                 cmd = "prepare" if said < 2 else "start"
-                runner.publish("trial/control", TrialControl(
-                    header=unstamped(), command=cmd, config=cfg, t0_mono_ns=cfg.t0_mono_ns), 0.0)  # fmt: skip
+                ctl = TrialControl(header=unstamped(), command=cmd, config=cfg,
+                                   t0_mono_ns=cfg.t0_mono_ns)  # fmt: skip
+                runner.publish("trial/control", ctl, 0.0)
                 said += 1
             for r in inbox.poll():
                 print(json.dumps({"t": r.t_recv_mono_ns / 1e9, "seq": r.msg.header.seq,

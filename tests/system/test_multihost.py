@@ -61,8 +61,9 @@ def test_link_cut_and_restore_across_hosts(hosts, tmp_path):
     (tmp_path / "c.json").write_text(cfg.model_dump_json())
     svc = _in(hosts["eye"], "-m", "masc.runtime.service", "services.workload", "--connect", ep)
     probe_s = 26.0
-    probe = _in(hosts["sim"], "tests/system/netprobe.py", ep, str(probe_s), str(tmp_path / "c.json"), stdout=subprocess.PIPE,
-                text=True, cwd=os.getcwd())  # fmt: skip
+    cfg_file = str(tmp_path / "c.json")
+    probe = _in(hosts["sim"], "tests/system/netprobe.py", ep, str(probe_s), cfg_file,
+                stdout=subprocess.PIPE, text=True, cwd=os.getcwd())  # fmt: skip
     t0 = time.monotonic()
     try:
         time.sleep(6.0)

@@ -44,7 +44,7 @@ class _Steady(GazeSource):
 def _run(
     core: EyesCore, t0: float, t1: float, dt: float = 1 / 30
 ) -> list[tuple[float, str, object]]:
-    inp = Inputs(())
+    inp = Inputs(core.inputs)
     out = []
     k = 0
     while t0 + k * dt <= t1 + 1e-9:
@@ -146,3 +146,15 @@ def test_status_schema_bounds():
             {"header": {"t_mono_ns": 0, "t_sim_s": 0.0, "seq": 1, "valid": True, "trial_id": "",
                         "source": "eyes"}, "device": "x", "state": "connected", "rate_hz": -1.0}
         )  # fmt: skip
+
+
+def test_markers_are_echoed_with_their_arrival_time():
+    from schemas import SyncMarker, unstamped
+
+    core = EyesCore(TrackerLink(_Steady()))
+    inp = Inputs(core.inputs)
+    inp.deliver("sync/marker", SyncMarker(header=unstamped(), label="m1"), 4.2031)
+    out = [(k, m) for k, m in core.step(4.22, inp) if k == "eyes/marker"]
+    assert len(out) == 1 and out[0][1].label == "m1" and out[0][1].t_seen_s == 4.2031
+    inp.clear_queues()
+    assert not [k for k, _ in core.step(4.25, inp) if k == "eyes/marker"], "echoed once"
