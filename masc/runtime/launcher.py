@@ -265,8 +265,10 @@ class Launcher:
                     self._any_beat_at = p.beat_at
             # The beats travel through the router: when none of this host's processes is heard
             # (a cut link to another host's router, a stalled router), the bus is what stopped,
-            # not they; a hang is judged only while some other beat still gets through.
-            bus_ok = now - self._any_beat_at < BUS_SILENT_S
+            # not they; with two or more processes beating, a hang is judged only while some
+            # other beat still gets through (one process alone: its silence is its hang).
+            beating = sum(1 for p in self.procs if p.beat_at is not None and p.state == "running")
+            bus_ok = beating < 2 or now - self._any_beat_at < BUS_SILENT_S
             for p in self.procs:
                 if (
                     bus_ok
