@@ -23,10 +23,19 @@ from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
 from masc.lab.processes import PROCESSES
+from masc.runtime.processes import PROFILES_DIR, load_profile
 from masc.runtime.security import ROUTER, identities
+from masc.runtime.timebase import FOLLOWER_PREFIX
 
 #: programs that open a bus session of their own outside the process table
 OTHER_IDENTITIES = ("demo",)
+
+
+def profile_hosts() -> list[str]:
+    """Every host name of the deployment profiles (each host's clock follower has its own
+    identity)."""
+    return sorted({h for p in PROFILES_DIR.glob("*.yaml") for h in load_profile(p).hosts})
+
 
 #: validity of the lab's certificates (a study's length and more; renew with `masc certs`)
 VALID_DAYS = 825
@@ -140,7 +149,8 @@ def make_lab_pki(
     """A lab CA and a certificate for the router and for every identity; returns the identities."""
     make_ca(out)
     table = [e.bus_name for e in PROCESSES]
-    ids = [ROUTER, *identities([*table, *OTHER_IDENTITIES, *(names or ())])]
+    clocks = [FOLLOWER_PREFIX + h for h in profile_hosts()]  # a clock follower per lab host
+    ids = [ROUTER, *identities([*table, *clocks, *OTHER_IDENTITIES, *(names or ())])]
     for i in ids:
         issue(out, i, hosts)
     return ids

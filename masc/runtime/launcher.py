@@ -24,6 +24,8 @@ from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
 STOP_GRACE_S = 3.0
+#: no heartbeat of any process of this host for this long: the bus is silent, not a process hung
+BUS_SILENT_S = 0.5
 _PR_SET_PDEATHSIG = 1
 
 
@@ -55,6 +57,31 @@ def tls_endpoint(endpoint: str) -> str:
     """The TLS form of a TCP endpoint (`tcp/10.0.0.1:7447` -> `tls/10.0.0.1:7447`)."""
     proto, sep, rest = endpoint.partition("/")
     return f"tls/{rest}" if sep and proto == "tcp" else endpoint
+
+
+def local_endpoint(endpoint: str) -> str:
+    """The endpoint a process on the router's own host connects to: a router listening on every
+    interface (0.0.0.0, [::]) is reached on loopback."""
+    proto, _, rest = endpoint.partition("/")
+    host, _, port = rest.rpartition(":")
+    if host in ("0.0.0.0", "[::]"):
+        host = "127.0.0.1" if host == "0.0.0.0" else "[::1]"
+    return f"{proto}/{host}:{port}"
+
+
+def tcp_reachable(endpoint: str, timeout_s: float = 1.0) -> str | None:
+    """None when a TCP connection to `endpoint` (tcp/HOST:PORT) opens, else why not."""
+    import socket
+
+    proto, _, rest = endpoint.partition("/")
+    host, _, port = rest.rpartition(":")
+    if proto != "tcp" or not port.isdigit():
+        return None  # not a TCP endpoint: left to Zenoh
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            return None
+    except OSError as exc:
+        return exc.strerror or type(exc).__name__
 
 
 @dataclass
@@ -106,8 +133,15 @@ class Launcher:
         port: int | None = None,
         process_args: dict[str, list[str]] | None = None,
         host: str | None = None,
+        connect: Sequence[str] | None = None,
+        run_router: bool | None = None,
         pki: str | Path | None = None,
     ) -> None:
+        """`connect`: the router endpoints this host's processes connect to (default: the
+        profile's); `run_router`: whether this launcher starts the router (default: when the
+        profile places it on this host; False where it runs under a unit of its own); `pki`: a
+        lab PKI folder (`masc certs`): every link mutual TLS, each process its own certificate,
+        the router's access control."""
         self.profile = profile
         self.table = list(table)
         self.cfg = cfg
@@ -115,12 +149,23 @@ class Launcher:
         self.run_mode = run_mode
         self.port = port
         self.host = host
-        listen = profile.router.listen if profile.router else ["tcp/127.0.0.1:7447"]
+        router = profile.router
+        listen = router.listen if router else ["tcp/127.0.0.1:7447"]
         self.router_endpoints = [with_port(e, port) for e in listen]
         self.pki = str(pki) if pki is not None else None
-        if self.pki:  # a lab PKI: every link is mutual TLS, and each process has its certificate
+        if self.pki:
             self.router_endpoints = [tls_endpoint(e) for e in self.router_endpoints]
-        self.bus_args = BusArgs(mode="client", connect=list(self.router_endpoints), pki=self.pki,
+        here = router is not None and (host is None or router.host == host)
+        self.run_router = here if run_router is None else run_router and router is not None
+        if connect:
+            endpoints = list(connect)
+        elif here or router is None or not router.connect:
+            endpoints = [local_endpoint(e) for e in self.router_endpoints]
+        else:
+            endpoints = [with_port(e, port) for e in router.connect]
+        if self.pki:
+            endpoints = [tls_endpoint(e) for e in endpoints]
+        self.bus_args = BusArgs(mode="client", connect=endpoints, pki=self.pki,
                                 tls_identity="runner" if self.pki else None)  # fmt: skip
         self.entries = [
             e
@@ -134,6 +179,7 @@ class Launcher:
         self.process_args = process_args or {}
         self._beats: Inbox | None = None
         self._beat: Beat | None = None
+        self._any_beat_at = 0.0
 
     def attach(self, bus: Bus) -> None:
         """Watch the processes' heartbeats on `bus` (a hung process is killed and restarted) and
@@ -173,8 +219,7 @@ class Launcher:
         self.logs.mkdir(parents=True, exist_ok=True)
         if self.cfg is not None:
             self.cfg_path.write_text(self.cfg.model_dump_json(indent=2))
-        router = self.profile.router
-        if router is not None and (self.host is None or router.host == self.host):
+        if self.run_router:
             argv = [sys.executable, "-m", "masc.runtime.router"]
             for ep in self.router_endpoints:
                 argv += ["--listen", ep]
@@ -200,6 +245,10 @@ class Launcher:
     def _spawn(self, p: Proc) -> None:
         env = dict(os.environ)
         env.setdefault("PYTHONUNBUFFERED", "1")
+        # where a process runs, for what it does per host (the time base: the sim host's clock
+        # is the reference, every other host estimates its offset to it)
+        env["MASC_HOST"] = self.host or "local"
+        env["MASC_ROLES"] = ",".join(sorted(self.profile.roles_of(self.host)))
         fh = open(p.log_path, "ab")  # noqa: SIM115 - owned by the child
         p.popen = subprocess.Popen(
             p.argv,
@@ -230,9 +279,17 @@ class Launcher:
                 if p is not None and p.popen is not None and r.msg.pid == p.popen.pid:  # type: ignore[attr-defined]
                     p.beat_at = r.t_recv_mono_ns / 1e9
                     p.late_after = late_after(r.msg.busy_s)  # type: ignore[attr-defined]
+                    self._any_beat_at = p.beat_at
+            # The beats travel through the router: when none of this host's processes is heard
+            # (a cut link to another host's router, a stalled router), the bus is what stopped,
+            # not they; with two or more processes beating, a hang is judged only while some
+            # other beat still gets through (one process alone: its silence is its hang).
+            beating = sum(1 for p in self.procs if p.beat_at is not None and p.state == "running")
+            bus_ok = beating < 2 or now - self._any_beat_at < BUS_SILENT_S
             for p in self.procs:
                 if (
-                    p.state == "running"
+                    bus_ok
+                    and p.state == "running"
                     and p.beat_at is not None
                     and now - p.beat_at > p.late_after
                     and p.popen is not None
@@ -310,4 +367,12 @@ class Launcher:
         self.stop()
 
 
-__all__ = ["Launcher", "Proc", "Profile", "load_profile", "with_port"]
+__all__ = [
+    "Launcher",
+    "Proc",
+    "Profile",
+    "load_profile",
+    "local_endpoint",
+    "tcp_reachable",
+    "with_port",
+]

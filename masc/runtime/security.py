@@ -37,7 +37,8 @@ def identities(extra: Iterable[str] = ()) -> list[str]:
     """The certificate identities: every publisher the topic table names (grouped as in GROUPS),
     plus `extra`."""
     grouped = {m for members in GROUPS.values() for m in members}
-    names = {p for spec in TOPICS.values() for p in spec.publishers if p != "*"} - grouped
+    named = {p for spec in TOPICS.values() for p in spec.publishers}
+    names = {p for p in named if p != "*" and not p.endswith("_*")} - grouped
     return sorted(names | set(GROUPS) | set(CONTROL_IDENTITIES) | set(extra))
 
 

@@ -44,7 +44,7 @@ def _requests(url: str, token: str, n: int) -> list[float]:
     h = {"Authorization": f"Bearer {token}"}
     out: list[float] = []
     with httpx.Client(base_url=url, headers=h, timeout=10.0) as c:
-        mix = [
+        mix: list[tuple[str, str, dict[str, Any] | None]] = [
             ("GET", "/api/health", None),
             ("GET", "/api/studies", None),
             ("GET", "/api/studies/exp4/schedule", None),
