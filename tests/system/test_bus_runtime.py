@@ -59,8 +59,10 @@ def test_validated_pubsub_rejects_and_counts(router):
             raw.put(p)
         got = []
         assert _wait(
-            lambda: (got.extend(inbox.poll()) or True)
-            and sum(inbox.rejected.values()) + inbox.other_trial >= 7,
+            lambda: (
+                (got.extend(inbox.poll()) or True)
+                and sum(inbox.rejected.values()) + inbox.other_trial >= 7
+            ),
             timeout=15.0,
         ), (dict(inbox.reasons), inbox.other_trial, [r.msg.header.seq for r in got])
         assert [r.msg.header.seq for r in got] == [1, 2, 3]

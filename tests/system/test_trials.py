@@ -73,7 +73,10 @@ def test_realtime_trial_end_to_end(tmp_path):
     assert {s.service for s in status} >= {"vehicle", "wheel_gateway", "arbiter", "autonomy"}
 
 
-def test_frozen_autonomy_vehicle_stops_and_arbiter_flags(tmp_path):
+def test_frozen_autonomy_is_flagged_found_hung_and_restarted(tmp_path):
+    """SIGSTOP of the autonomy: the arbiter flags the stale plan and takes its torque off at
+    once; the launcher finds the autonomy hung by its missing heartbeat, kills and restarts it;
+    the vehicle drives on safely and the trial is flagged."""
     t_freeze = 8.0
     fault = _signal_at(t_freeze, "autonomy", signal.SIGSTOP)
 
@@ -83,18 +86,21 @@ def test_frozen_autonomy_vehicle_stops_and_arbiter_flags(tmp_path):
     arb = _series(log, "arbiter/output")
     before = [v.u_mps for v in veh if 6.0 < v.header.t_sim_s < t_freeze]
     assert before and min(before) > 2.0, "was driving before the freeze"
-    assert veh[-1].u_mps < 0.5, "vehicle stopped safely"
     assert not any(v.rollover or v.liftoff for v in veh)
+    # while its plan is stale (if the restart takes longer than the plan's deadline) the arbiter
+    # flags it and its torque is off
     flagged = [
         a
         for a in arb
         if a.header.t_sim_s > t_freeze and ("plan-stale" in a.flags or "plan-expired" in a.flags)
     ]
-    assert flagged, "arbiter flags the missing autonomy"
-    assert flagged[0].header.t_sim_s < t_freeze + 5.0
     assert all(a.tau_ff_nm == 0.0 for a in flagged)
+    plans = [p.header.t_sim_s for p in _series(log, "autonomy/plan")]
+    gap = max(b - a for a, b in zip(plans, plans[1:], strict=False) if a >= t_freeze - 0.2)
+    assert 0.5 < gap < 8.0, f"the autonomy was silent for {gap:.2f} s, then planned again"
+    assert plans[-1] > t_freeze + gap, "the restarted autonomy plans again"
     faults = json.loads((tmp_path / "metrics.json").read_text())["faults"]
-    assert "plan-stale" in faults or "plan-expired" in faults, "the trial is flagged"
+    assert "process-hung:autonomy" in faults, faults
 
 
 def test_killed_autonomy_is_restarted_and_trial_recovers(tmp_path):
