@@ -1,5 +1,6 @@
 """Whole trials through the real process stack: real router, one OS process per service."""
 
+import itertools
 import json
 import signal
 
@@ -96,7 +97,7 @@ def test_frozen_autonomy_is_flagged_found_hung_and_restarted(tmp_path):
     ]
     assert all(a.tau_ff_nm == 0.0 for a in flagged)
     plans = [p.header.t_sim_s for p in _series(log, "autonomy/plan")]
-    gap = max(b - a for a, b in zip(plans, plans[1:], strict=False) if a >= t_freeze - 0.2)
+    gap = max(b - a for a, b in itertools.pairwise(plans) if a >= t_freeze - 0.2)
     assert 0.5 < gap < 8.0, f"the autonomy was silent for {gap:.2f} s, then planned again"
     assert plans[-1] > t_freeze + gap, "the restarted autonomy plans again"
     faults = json.loads((tmp_path / "metrics.json").read_text())["faults"]
