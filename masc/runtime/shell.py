@@ -154,7 +154,7 @@ def run_realtime(
             if inbox is not None:
                 inbox.undeclare()
             return ShellResult(0, {}, why)
-        time.sleep(min(0.02, -now()))
+        time.sleep(min(0.02, max(0.0, -now())))  # now() may have passed 0 since the check
     keeper = RateKeeper(core.period_s)
     next_status = 0.0
     t = max(0.0, now())
