@@ -11,6 +11,53 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 pytest_plugins = ("durations_report",)
 
 
+def _coverage_paused(item: pytest.Item):
+    """Line coverage is measured on the tests that are not marked slow (docs/testing.md): the
+    slow ones (whole in-process studies, real-time trials) add no line the floors need and
+    tracing doubles their time. Returns the running Coverage to resume, or None."""
+    if item.get_closest_marker("slow") is None:
+        return None
+    try:
+        from coverage import Coverage
+    except ImportError:
+        return None
+    cov = Coverage.current()
+    if cov is None:
+        return None
+    cov.stop()
+    return cov
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_setup(item):
+    cov = _coverage_paused(item)
+    try:
+        return (yield)
+    finally:
+        if cov is not None:
+            cov.start()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_call(item):
+    cov = _coverage_paused(item)
+    try:
+        return (yield)
+    finally:
+        if cov is not None:
+            cov.start()
+
+
+@pytest.hookimpl(wrapper=True)
+def pytest_runtest_teardown(item):
+    cov = _coverage_paused(item)
+    try:
+        return (yield)
+    finally:
+        if cov is not None:
+            cov.start()
+
+
 @pytest.fixture
 def router():
     """A real Zenoh router process on a free loopback port; yields its endpoint."""

@@ -14,6 +14,11 @@ file (arrival) order. Its receive time, which the input trackers see, is
 
 Outputs are stamped like the in-process runner stamps them (per-key sequence, simulated times).
 After the last base tick the core's ``shutdown`` outputs follow, at that tick's time.
+
+`frozen` windows replay the core's own process frozen (as SIGSTOP then SIGCONT): it is not
+stepped from `start` to `end`, its inputs queue up meanwhile and are delivered at its first step
+after `end`, with the times they were received at. A core that asks its process to end
+(``exit_requested``, as the real-time shell reads it) ends the replay like ``done()``.
 """
 
 from __future__ import annotations
@@ -63,11 +68,13 @@ def replay(
     rule: ReceiveRule = "log_time",
     dt: float = BASE_DT_S,
     stop_when_done: bool = True,
+    frozen: Sequence[tuple[float, float]] = (),
 ) -> list[Published]:
     """Step `core` from t = 0 to `t_end_s` on the recorded messages of its input keys.
 
     `recorded` is in file order; messages of other keys are ignored. With `stop_when_done` the
-    replay ends after the tick at which ``core.done()`` becomes true (as the runners end a trial).
+    replay ends after the tick at which ``core.done()`` becomes true (as the runners end a trial)
+    or the core requests its process's exit. No tick inside a `frozen` window [start, end) runs.
     """
     wanted = set(core.inputs)
     queue = [r for r in recorded if r.key in wanted]
@@ -95,6 +102,9 @@ def replay(
     while n_base <= n_last:
         t = n_base * dt  # the in-process runner's tick time, bit for bit
         t_ns = round(t * 1e9)
+        if any(a <= t < b for a, b in frozen):
+            n_base += stride
+            continue
         while i < len(queue) and queue[i].log_time_ns < t_ns:
             r = queue[i]
             if rule == "log_time":
@@ -105,7 +115,7 @@ def replay(
             i += 1
         emit(t, core.step(t, inp))
         inp.clear_queues()
-        if stop_when_done and core.done():
+        if stop_when_done and (core.done() or getattr(core, "exit_requested", False)):
             break
         n_base += stride
     else:

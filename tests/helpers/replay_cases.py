@@ -12,7 +12,7 @@ import json
 import lzma
 import math
 import os
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from functools import cache
@@ -23,9 +23,19 @@ from typing import Any
 from masc.lab.processes import build_core
 from masc.runtime.config import SETTINGS_ENV, apply_settings, raw_config
 from masc.runtime.core import Core
+from masc.runtime.heartbeat import SUPERVISOR
 from masc.runtime.mcaplog import read_log, read_metadata
 from masc.runtime.replay import Published, Recorded, receive_rule, replay
-from schemas import TrialConfig
+from masc.runtime.stamp import stamp
+from schemas import (
+    EmergencyStop,
+    Heartbeat,
+    HumanTorque,
+    Message,
+    TrialConfig,
+    WheelCommand,
+    unstamped,
+)
 
 REPO = Path(__file__).resolve().parents[2]
 #: the recorded inputs: a real-time trial (every service its own process on the bus)
@@ -126,6 +136,10 @@ class Case:
     settings: dict[str, Any] = field(default_factory=dict)
     #: input key -> the case whose replayed outputs replace the recorded messages of that key
     upstream: dict[str, str] = field(default_factory=dict)
+    #: a change of the recorded inputs (messages added or altered: a fault the trial had not)
+    edit: Callable[[list[Recorded]], list[Recorded]] | None = None
+    #: windows [start, end) in s in which the core's own process is frozen (not stepped)
+    frozen: tuple[tuple[float, float], ...] = ()
 
     @property
     def ref_path(self) -> Path:
@@ -222,10 +236,17 @@ def run_case(c: Case, log: Log | None = None) -> Replayed:
             for p in up.outputs
             if p.key == key and not p.shutdown
         ]
-    if c.upstream:
+    if c.edit is not None:
+        rec = c.edit(rec)
+    if c.upstream or c.edit is not None:
         rec.sort(key=lambda r: r.log_time_ns)  # stable: each key keeps its order
     out = replay(
-        core, rec, log.t_end_s, trial_id=log.config.trial_id, rule=receive_rule(log.config.mode)
+        core,
+        rec,
+        log.t_end_s,
+        trial_id=log.config.trial_id,
+        rule=receive_rule(log.config.mode),
+        frozen=c.frozen,
     )
     return Replayed(c, out, log.obstacles_s, log.t_end_s)
 
@@ -546,6 +567,208 @@ def _paddle_answers(r: Replayed) -> list[str]:
     )
 
 
+# -- faults the recorded trial did not have (Case.edit, Case.frozen) --------------------------
+
+
+def _stamped(msg: Message, t_s: float, source: str, seq: int) -> Recorded:
+    stamp(msg, seq=seq, t_sim_s=t_s, t_mono_ns=round(t_s * 1e9), trial_id="replay", source=source)
+    return Recorded("", msg, round(t_s * 1e9))
+
+
+def _added(key: str, source: str, items: Sequence[tuple[float, Message]]) -> list[Recorded]:
+    """Messages of `key` published by `source` at the given times (stamped as on the bus)."""
+    out = []
+    for n, (t_s, msg) in enumerate(items, start=1):
+        r = _stamped(msg, t_s, source, n)
+        out.append(Recorded(key, r.msg, r.log_time_ns))
+    return out
+
+
+def _within(r: Recorded, a: float, b: float) -> bool:
+    return a * 1e9 <= r.log_time_ns < b * 1e9
+
+
+#: the emergency stop pressed at 13.5 s (repeated at 1 Hz while active) and released at 14.5 s;
+#: the recorded arbiter knew nothing of it and kept asking for engagement, so the gateway stays
+#: released until the resume at 15.5 s (the arbiter's fresh rising edge: 0.1 s of engage False)
+ESTOP_S = (13.5, 14.5)
+RESUME_S = (15.5, 15.6)
+#: the gateway's own process frozen: a late frame (50 ms, under the G29 effect's 100 ms) and a
+#: lapse of the device's output (300 ms)
+GATEWAY_FROZEN_S = ((2.5, 2.55), (6.0, 6.3))
+#: a faulty arbiter: commands of -6 Nm then +6 Nm (beyond the 2.5 Nm limit, swinging through 0),
+#: then exactly 0, then +-0.3 Nm with the sign flipping every 10 ms (a chattering command)
+WILD_COMMANDS_S = (20.0, 20.5, 21.0)
+CHATTER_S = (21.3, 21.6)
+CHATTER_NM = 0.3
+ZERO_S = (21.0, 21.3)
+#: a release (engage False), then the arbiter silent for 0.2 s (the watchdog), then engage True
+#: again without a new release: the fault needs a fresh rising edge of its own
+RELEASE_GAP_S = (33.0, 33.1, 33.3)
+#: the participant overpowers the motor: 5 Nm of hand torque (above the 3.5 Nm allowance)
+OVERRIDE_S = (29.0, 29.4)
+OVERRIDE_NM = 5.0
+
+
+def _gateway_faults(rec: list[Recorded]) -> list[Recorded]:
+    a, b = ESTOP_S
+    stops = [(a, EmergencyStop(header=unstamped(), active=True, reason="replay"))]
+    stops += [(a + 0.5, EmergencyStop(header=unstamped(), active=True, reason="replay"))]
+    stops += [(b, EmergencyStop(header=unstamped(), active=False, reason="released"))]
+    w0, w1, w2 = WILD_COMMANDS_S
+    o0, o1 = OVERRIDE_S
+    g0, g1, g2 = RELEASE_GAP_S
+    out = []
+    for r in rec:
+        msg = r.msg
+        if r.key == "wheel/command" and _within(r, g1, g2):
+            continue  # the arbiter silent
+        if r.key == "wheel/command" and _within(r, g0, g1):
+            assert isinstance(msg, WheelCommand)
+            msg = msg.model_copy(update={"engage": False})
+        elif r.key == "wheel/command" and _within(r, *CHATTER_S):
+            assert isinstance(msg, WheelCommand)
+            # the sign flips every 10 ms (each tick's latest command has the other sign)
+            msg = msg.model_copy(
+                update={"tau_ff_nm": CHATTER_NM * (-1) ** (r.log_time_ns // 10_000_000)}
+            )
+        elif r.key == "wheel/command" and _within(r, *ZERO_S):
+            assert isinstance(msg, WheelCommand)
+            msg = msg.model_copy(update={"tau_ff_nm": 0.0})
+        elif r.key == "wheel/command" and _within(r, w0, w2):
+            assert isinstance(msg, WheelCommand)
+            msg = msg.model_copy(update={"tau_ff_nm": -6.0 if _within(r, w0, w1) else 6.0})
+        elif r.key == "wheel/command" and _within(r, *RESUME_S):
+            assert isinstance(msg, WheelCommand)
+            msg = msg.model_copy(update={"engage": False})
+        elif r.key == "driver/torque" and _within(r, o0, o1):
+            assert isinstance(msg, HumanTorque)
+            msg = msg.model_copy(
+                update={"tau_h_nm": OVERRIDE_NM, "hands_on": True, "arm_stiffness_nm_per_rad": 0.0}
+            )
+        out.append(Recorded(r.key, msg, r.log_time_ns))
+    return out + _added("system/estop", "experimenter_api", stops)
+
+
+#: the supervisor's heartbeat (5 Hz) until 15 s, then none: it is hung or gone
+SUPERVISOR_UNTIL_S = 15.0
+
+
+def _supervisor_lost(rec: list[Recorded]) -> list[Recorded]:
+    n = int(SUPERVISOR_UNTIL_S / 0.2)
+    beats: list[tuple[float, Message]] = [
+        (0.1 + 0.2 * i, Heartbeat(header=unstamped(), process=SUPERVISOR, pid=1)) for i in range(n)
+    ]
+    # another process beats on: only the supervisor's heartbeat keeps the torque path going
+    others: list[tuple[float, Message]] = [
+        (0.15 + 0.2 * i, Heartbeat(header=unstamped(), process="arbiter", pid=2))
+        for i in range(int(30.0 / 0.2))
+    ]
+    return (
+        rec
+        + _added("system/heartbeat", SUPERVISOR, beats)
+        + _added("system/heartbeat", "arbiter", others)
+    )
+
+
+def _states_in(r: Replayed, a: float, b: float) -> list[Any]:
+    return [
+        p.msg for p in r.outputs if p.key == "wheel/state" and not p.shutdown and a <= p.t_s < b
+    ]
+
+
+def _max_step(states: list[Any]) -> float:
+    return max(
+        (abs(y.tau_ff_applied_nm - x.tau_ff_applied_nm) for x, y in pairwise(states)), default=0.0
+    )
+
+
+def _sign_changes(states: list[Any]) -> int:
+    v = [s.tau_ff_applied_nm for s in states if s.tau_ff_applied_nm != 0.0]
+    return sum((a < 0.0) != (b < 0.0) for a, b in pairwise(v))
+
+
+def _gateway_faults_check(r: Replayed) -> list[str]:
+    a, b = ESTOP_S
+    during = _states_in(r, a + 0.011, b)
+    held = _states_in(r, b, RESUME_S[0])
+    after = _states_in(r, RESUME_S[1], RESUME_S[1] + 1.0)
+    t_frozen = [p.t_s for p in r.outputs if p.key == "wheel/state"]
+    gaps = [y - x for x, y in pairwise(t_frozen)]
+    w0, _, w2 = WILD_COMMANDS_S
+    wild = _states_in(r, w0, w2 + 0.5)
+    o0, o1 = OVERRIDE_S
+    over = _states_in(r, o0 + 0.3, o1)
+    chatter = _states_in(r, CHATTER_S[0] + 0.1, CHATTER_S[1])
+    zero = _states_in(r, ZERO_S[0] + 0.15, ZERO_S[1])
+    gap_after = _states_in(r, RELEASE_GAP_S[2], RELEASE_GAP_S[2] + 2.0)
+    lapse = _states_in(r, GATEWAY_FROZEN_S[1][1], GATEWAY_FROZEN_S[1][1] + 0.011)
+    before_lapse = _states_in(r, GATEWAY_FROZEN_S[1][0] - 0.011, GATEWAY_FROZEN_S[1][0])
+    return (
+        _need(
+            bool(during) and all(s.estop and s.tau_ff_applied_nm == 0.0 for s in during),
+            "the emergency stop: exactly zero torque while it is active",
+        )
+        + _need(
+            bool(held) and not any(s.engaged for s in held),
+            "released until a fresh rising edge after the stop (engage True all along)",
+        )
+        + _need(any(s.engaged for s in after), "engaged again on the resume's rising edge")
+        + _need(sum(g > 0.04 for g in gaps) == 2, "the gateway's process frozen twice (no states)")
+        + _need(
+            bool(before_lapse) and abs(before_lapse[0].tau_ff_applied_nm) > 0.25,
+            "torque applied when the device's output lapsed",
+        )
+        + _need(
+            bool(lapse) and abs(lapse[0].tau_ff_applied_nm) <= 0.2 + 1e-9,
+            "after the lapse the output rises again from zero (0.2 Nm in one frame)",
+        )
+        + _need(
+            bool(wild) and max(abs(s.tau_ff_applied_nm) for s in wild) == 2.5,
+            "a faulty arbiter's 6 Nm held at the 2.5 Nm limit",
+        )
+        + _need(
+            bool(wild)
+            and min(s.tau_ff_applied_nm for s in wild) < -2.0
+            and max(s.tau_ff_applied_nm for s in wild) > 2.0,
+            "both signs of the faulty commands reached (a swing through zero)",
+        )
+        + _need(_max_step(wild) <= 0.25 + 1e-9, "the rate limits over the swing")
+        + _need(
+            _sign_changes(chatter) >= 10 and _max_step(chatter) <= 0.25 + 1e-9,
+            "a chattering command through zero (each new side from 0 at the rate up)",
+        )
+        + _need(
+            bool(zero) and all(s.engaged and s.tau_ff_applied_nm == 0.0 for s in zero),
+            "a command of exactly 0 Nm while engaged",
+        )
+        + _need(
+            bool(gap_after) and not any(s.engaged for s in gap_after),
+            "a release, a silent arbiter, engage True again: still released (the fault's edge)",
+        )
+        + _need(
+            bool(over) and all(s.tau_ff_applied_nm == 0.0 and s.engaged for s in over),
+            "the motor winds down to zero while the participant overpowers it (still engaged)",
+        )
+    )
+
+
+def _supervisor_lost_check(r: Replayed) -> list[str]:
+    st = [p for p in r.outputs if p.key == "wheel/state" and not p.shutdown]
+    lost_at = SUPERVISOR_UNTIL_S - 0.1 + 1.0  # the last beat at 14.9 s, lost 1 s later
+    after = [p.msg for p in st if p.t_s > lost_at + 0.011]
+    before = [p.msg for p in st if 5.0 < p.t_s < SUPERVISOR_UNTIL_S]
+    end = st[-1].t_s if st else 0.0
+    return (
+        _need(any(s.engaged for s in before), "engaged while the supervisor beats")
+        + _need(
+            bool(after) and all(s.tau_ff_applied_nm == 0.0 and not s.engaged for s in after),
+            "zero torque once the supervisor's heartbeat is lost",
+        )
+        + _need(lost_at + 0.15 < end < lost_at + 0.3, "the process ends 0.2 s after the loss")
+    )
+
+
 CASES: tuple[Case, ...] = (
     Case("vehicle", "vehicle", "services.vehicle.core", _vehicle),
     Case(
@@ -554,6 +777,27 @@ CASES: tuple[Case, ...] = (
         "services.wheel_gateway.core",
         _wheel_gateway,
         delegates=("services.wheel_gateway.envelope",),
+    ),
+    # faults the recorded trial had not: the emergency stop, the gateway's own process frozen (a
+    # late frame, a lapse of the device's output), a faulty arbiter's commands beyond the limit,
+    # the participant overpowering the motor
+    Case(
+        "wheel_gateway-faults",
+        "wheel_gateway",
+        "services.wheel_gateway.core",
+        _gateway_faults_check,
+        delegates=("services.wheel_gateway.envelope",),
+        edit=_gateway_faults,
+        frozen=GATEWAY_FROZEN_S,
+    ),
+    # the supervisor's heartbeat stops: torque to zero, then the process ends
+    Case(
+        "wheel_gateway-supervisor-lost",
+        "wheel_gateway",
+        "services.wheel_gateway.core",
+        _supervisor_lost_check,
+        delegates=("services.wheel_gateway.envelope",),
+        edit=_supervisor_lost,
     ),
     Case(
         "arbiter",

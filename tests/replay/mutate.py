@@ -56,7 +56,12 @@ _SIM_WHEEL = (
     "a guard of a hardware reading: the replayed gateway reads the simulated wheel, whose "
     "readings are always ok, finite and within range"
 )
-EQUIVALENT: dict[str, tuple[tuple[str, str, str], ...]] = {
+_FINITE_IN = (
+    "only finite values reach it: the bus's schema admits finite torques only (Torque) and the "
+    "simulated wheel's readings are always ok"
+)
+#: A fourth element names the function the line is in, where the same line occurs in several.
+EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     "services.arbiter.core": (
         (
             "inside = -1e-9 <= k <= n - 1 + 1e-9",
@@ -208,6 +213,53 @@ EQUIVALENT: dict[str, tuple[tuple[str, str, str], ...]] = {
     ),
     "services.wheel_gateway.core": (
         ("return 0.0, False", "return (1.0), False", _SIM_WHEEL),
+        ("_ANGLE_MAX_RAD = 4.0", "_ANGLE_MAX_RAD = (4.4)", _SIM_WHEEL + " (end stops at 90 deg)"),
+        ("_RATE_MAX_RADPS = 100.0", "_RATE_MAX_RADPS = (110.00000000000001)", _SIM_WHEEL),
+        ("return 0.0, False", "return 0.0, (True)", _SIM_WHEEL),
+        (
+            "pedal = float(min(max(r.pedal, 0.0), 1.0)) if math.isfinite(r.pedal) else 0.0",
+            "pedal = float((max(r.pedal, 0.0))) if math.isfinite(r.pedal) else 0.0",
+            _SIM_WHEEL,
+        ),
+        (
+            "engage = False",
+            "engage = (True)",
+            "the supervisor lost: the envelope was just stopped (disengaged, no edge armed), so "
+            "engage True cannot engage it, and what it changes (the reason) is not published",
+            "step",
+        ),
+        (
+            "engage = False",
+            "engage = (True)",
+            "the emergency stop: the envelope is stopped just before and after its step, so "
+            "engage True cannot engage it, and what it changes (the reason) is not published",
+            "step#2",
+        ),
+        (
+            "return float(min(max(x, -lim), lim)), abs(x) <= lim",
+            "return float(min((x), lim)), abs(x) <= lim",
+            _SIM_WHEEL,
+        ),
+        (
+            "self.estop = False",
+            "self.estop = (True)",
+            "the value at creation: every step sets it from the input before anything reads it",
+        ),
+        (
+            "backend=self.backend.name[:32],",
+            "backend=self.backend.name[:(33)],",
+            "the backends' names are far shorter than 32 characters",
+        ),
+        (
+            "self.closed = True",
+            "self.closed = (False)",
+            "shutdown is called once per process (the flag guards a second call)",
+        ),
+        (
+            "tripped = self.status.watchdog_tripped if self.status is not None else True",
+            "tripped = self.status.watchdog_tripped if self.status is not None else (False)",
+            "a shutdown before the first step (no status yet): every replay steps first",
+        ),
         (
             "return float(min(max(x, -lim), lim)), abs(x) <= lim",
             "return float((max(x, -lim))), abs(x) <= lim",
@@ -261,6 +313,42 @@ EQUIVALENT: dict[str, tuple[tuple[str, str, str], ...]] = {
     ),
     "services.wheel_gateway.envelope": (
         ("dt = 0.0", "dt = (1.0)", "the first step: disengaged, the output is 0 whatever dt"),
+        (
+            "return x is not None and isinstance(x, (int, float)) and math.isfinite(x)",
+            "return (x is not None or isinstance(x, (int, float)) or math.isfinite(x))",
+            _FINITE_IN + "; None is ruled out before each call",
+        ),
+        (
+            "self.out = 0.0",
+            "self.out = (1.0)",
+            "the step after a stop runs disengaged (the stop forces engage False), which "
+            "sets the output to 0 before any step can engage",
+            "stop",
+        ),
+        (
+            "self._disengage(fault=True)",
+            "self._disengage(fault=(False))",
+            "the non-finite command and unknown driver torque branches: " + _FINITE_IN,
+            "step#2",
+        ),
+        (
+            "self._disengage(fault=True)",
+            "self._disengage(fault=(False))",
+            "the non-finite command and unknown driver torque branches: " + _FINITE_IN,
+            "step#3",
+        ),
+        (
+            "self._disengage(fault=False)",
+            "self._disengage(fault=(True))",
+            "a release: the next line arms the rising edge whatever the fault flag did",
+        ),
+        (
+            "self.armed = False",
+            "self.armed = (True)",
+            "on engaging: the flag is read only while not engaged, and every way out of engaged "
+            "(a fault, a release, the stop) sets it first",
+            "step",
+        ),
         ("dt = max(0.0, t_s - self.t_prev)", "dt = (t_s - self.t_prev)", _CLOCK),
         (
             "cmd, tau_h = float(tau_cmd_nm or 0.0), float(tau_h_nm or 0.0)",
@@ -316,6 +404,9 @@ class Mutant:
     before: str  # the original line, stripped
     after: str  # the mutated line, stripped
     source: str  # the whole mutated module
+    #: the function the line is in, with "#n" for the n-th occurrence (from 1) of the same
+    #: (before, after) pair in it after the first: "step", "step#2"
+    function: str = ""
 
     def describe(self) -> str:
         return f"{self.module}:{self.line} {self.kind}: {self.before}  ->  {self.after}"
@@ -438,11 +529,15 @@ def candidates(module: str) -> list[Mutant]:
     return _candidates_of(module, module_path(module).read_text())
 
 
+def _matches(m: Mutant, d: tuple[str, ...]) -> bool:
+    return m.before == d[0] and m.after == d[1] and (len(d) < 4 or m.function == d[3])
+
+
 def equivalent(m: Mutant) -> str | None:
     """Why `m` is declared equivalent in the replay (EQUIVALENT), or None."""
-    for before, after, why in EQUIVALENT.get(m.module, ()):
-        if m.before == before and m.after == after:
-            return why
+    for d in EQUIVALENT.get(m.module, ()):
+        if _matches(m, d):
+            return d[2]
     return None
 
 
@@ -455,10 +550,10 @@ def mutants(module: str, limit: int | None = None) -> list[Mutant]:
     return pool
 
 
-def stale_declarations(module: str) -> list[tuple[str, str, str]]:
+def stale_declarations(module: str) -> list[tuple[str, ...]]:
     """Declared equivalents that match no mutant of the module any more (the code changed)."""
-    have = {(m.before, m.after) for m in candidates(module)}
-    return [d for d in EQUIVALENT.get(module, ()) if (d[0], d[1]) not in have]
+    have = candidates(module)
+    return [d for d in EQUIVALENT.get(module, ()) if not any(_matches(m, d) for m in have)]
 
 
 @cache
@@ -490,11 +585,25 @@ def _candidates_of(module: str, src: str) -> list[Mutant]:
             seen.add(text)
             found.append((target.lineno, target.col_offset, kind, text))  # type: ignore[attr-defined]
     found.sort(key=lambda f: (f[0], f[1], f[2]))
+    funcs = sorted(
+        (n.lineno, n.end_lineno or n.lineno, n.name)
+        for n in ast.walk(tree)
+        if isinstance(n, ast.FunctionDef | ast.AsyncFunctionDef)
+    )
+
+    def function_of(ln: int) -> str:
+        inner = [f for f in funcs if f[0] <= ln <= f[1]]
+        return inner[-1][2] if inner else ""  # the innermost: the latest start
+
     out = []
+    count: dict[tuple[str, str, str], int] = {}
     for i, (ln, _, kind, text) in enumerate(found):
         before = lines[ln - 1].strip()
         after = text.splitlines()[ln - 1].strip()
-        out.append(Mutant(module, i, ln, kind, before, after, text))
+        fn = function_of(ln)
+        n = count[(fn, before, after)] = count.get((fn, before, after), 0) + 1
+        fn_n = fn + (f"#{n}" if n > 1 else "")
+        out.append(Mutant(module, i, ln, kind, before, after, text, fn_n))
     return out
 
 

@@ -46,7 +46,7 @@ def test_equivalence_declarations_match_mutants(modules):
     of the code), with a reason, and none of them is run."""
     for module in modules:
         assert mutate.stale_declarations(module) == [], module
-        for before, after, why in mutate.EQUIVALENT.get(module, ()):
+        for before, after, why, *_ in mutate.EQUIVALENT.get(module, ()):
             assert why and before != after
         assert all(mutate.equivalent(m) is None for m in mutate.mutants(module, 20))
 

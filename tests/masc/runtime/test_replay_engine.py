@@ -88,6 +88,41 @@ def test_stops_when_done_and_shuts_down_at_the_last_tick():
     assert [round(p.t_s, 3) for p in out] == [0.0, 0.05, 0.1, 0.12]  # shut down at the base tick
 
 
+def test_a_frozen_core_is_not_stepped_and_gets_its_queued_inputs_after():
+    """A frozen window: no tick inside it, and the first tick after it is given everything
+    received meanwhile, with the times it was received at (as SIGSTOP then SIGCONT)."""
+    core = Echo()
+    rec = [_wheel(i * 10_000_000 + 1_000_000) for i in range(8)]  # 1, 11, ..., 71 ms
+    replay(core, rec, 0.08, trial_id="t", frozen=[(0.02, 0.05)])
+    assert [(round(t, 3), n) for t, n, _ in core.seen] == [
+        (0.0, 0),
+        (0.01, 1),
+        (0.05, 4),  # 11, 21, 31 and 41 ms, queued while frozen
+        (0.06, 1),
+        (0.07, 1),
+        (0.08, 1),
+    ]
+    assert core.seen[2][2] == pytest.approx(0.041)
+
+
+def test_a_core_that_requests_its_exit_ends_the_replay():
+    """As the real-time shell ends the process of a core with `exit_requested` set."""
+
+    class Quits(Echo):
+        exit_requested = False
+
+        def step(self, t_s: float, inp: Inputs) -> list[Output]:
+            self.exit_requested = t_s >= 0.03
+            return super().step(t_s, inp)
+
+    core = Quits()
+    out = replay(core, [], 1.0, trial_id="t")
+    assert core.steps == 4 and out[-1].shutdown and out[-1].t_s == pytest.approx(0.03)
+    core = Quits()
+    replay(core, [], 1.0, trial_id="t", stop_when_done=False)
+    assert core.steps == 101
+
+
 def test_other_keys_are_not_delivered():
     core = Echo()
     rec = [
