@@ -25,7 +25,7 @@ from .system import (
 )
 from .timebase import ClockReply, ClockRequest, ClockStatus, MarkerSeen, SyncMarker
 from .topics import TOPICS, TopicSpec, topic
-from .trial import TrialConfig
+from .trial import PupilBaselineMm, TrialConfig
 from .vehicle import VehicleEvent, VehicleState
 from .wheel import HumanTorque, WheelCommand, WheelState
 from .workload import GazeSample, WorkloadEstimate
@@ -51,6 +51,7 @@ __all__ = [
     "Message",
     "ProcessInfo",
     "ProcessStates",
+    "PupilBaselineMm",
     "RecorderReport",
     "Rejected",
     "SeqCheck",

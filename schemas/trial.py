@@ -37,6 +37,16 @@ def task_urgency(urgency: Urgency, pace_schedule: list[Urgency]) -> Urgency:
     return urgency
 
 
+class PupilBaselineMm(Strict):
+    """The participant's pupil baseline, from the session's baseline step (spec section 5: the
+    pupil recorded twice, about 30 s each, looking at the road with no secondary task): the
+    mean diameter per eye over the valid samples of the recordings."""
+
+    left_mm: Annotated[float, Field(ge=0.5, le=12.0)]
+    right_mm: Annotated[float, Field(ge=0.5, le=12.0)]
+    n_samples: Annotated[int, Field(ge=1)]
+
+
 class TrialConfig(Strict):
     """What one trial runs: every service builds its core from it (the command line's trial
     flags are generated from these fields and their descriptions)."""
@@ -70,6 +80,11 @@ class TrialConfig(Strict):
         default=None,
         description="the estimator's evidence: bi (fusion of the four models) or one model "
         "(default: config/workload.yaml fusion.models)",
+    )
+    pupil_baseline: PupilBaselineMm | None = Field(
+        default=None,
+        description="the session's pupil baseline, JSON (none: the estimator measures one over "
+        "the trial's first 30 s)",
     )
     obstacles: bool = Field(default=True, description="obstacles on the centre line")
     obstacle_count: Annotated[int, Field(ge=0, le=50, description="obstacles per track")] = 4

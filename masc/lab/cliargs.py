@@ -9,6 +9,7 @@ the contract: a field's flag (``--bias-m`` for ``bias_m``), its type, its choice
 from __future__ import annotations
 
 import argparse
+import json
 import types
 import typing
 from collections.abc import Iterable
@@ -70,6 +71,11 @@ def add_model_args(
         choices = _literal(f.annotation)
         if base is bool:
             parser.add_argument(flag(name), action=argparse.BooleanOptionalAction, **kw)
+            continue
+        if isinstance(base, type) and issubclass(base, BaseModel):
+            kw["type"] = json.loads  # a nested model: its fields as one JSON object
+            kw["metavar"] = "JSON"
+            parser.add_argument(flag(name), **kw)
             continue
         if get_origin(base) is list:
             item = get_args(base)[0]

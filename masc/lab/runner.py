@@ -35,10 +35,14 @@ from masc.lab.session import (
     SurveyDue,
     TrialDue,
     attempt_dir,
+    derived_seed,
 )
 from masc.runtime.core import Core, Inputs, Output
 from schemas import VehicleEvent
 from schemas.survey import SurveyAnswer
+
+#: the simulated participant's stream of its pupil baseline recordings
+_PUPIL_SEED = 0xB1
 
 
 class ObstacleWatch(Core):
@@ -95,6 +99,17 @@ class SimulatedParticipant:
     def consent(self) -> bool:
         return True
 
+    def pupil_baseline(self, detail: dict[str, Any]) -> tuple[dict[str, Any], bool]:
+        """The baseline step with its own eyes: looking at the road, no task, recorded as the
+        session asks (masc.lab.pupil)."""
+        from masc.lab.pupil import simulated_step
+        from schemas import TOPICS
+
+        seed = derived_seed(self.seed, _PUPIL_SEED)
+        rate = 1.0 / TOPICS["eyes/gaze"].period_s
+        n, secs = int(detail.get("recordings", 2)), float(detail.get("seconds", 30.0))
+        return simulated_step(self.individual.eyes, seed, n, secs, rate)
+
     def answer(self, due: SurveyDue) -> list[SurveyAnswer]:
         from services.participant.experience import answer_pages, page_stream
 
@@ -139,9 +154,12 @@ class InProcessExecutor:
             cores.append(watch)
         return cores, watch
 
-    def setup(self, due: SetupDue) -> dict[str, Any]:
-        """Set-up steps of a simulated station: nothing to measure."""
-        return {"simulated": True}
+    def setup(self, due: SetupDue) -> tuple[dict[str, Any], bool]:
+        """Set-up steps of a simulated station: the pupil baseline from the simulated
+        participant's eyes; the wheel and the tracker's calibration have nothing to measure."""
+        if due.step == "pupil_baseline" and self.participant is not None:
+            return self.participant.pupil_baseline(due.detail)
+        return {"simulated": True}, True
 
     def run(self, due: TrialDue, participant: str) -> AttemptResult:
         from masc.lab.trial import run_inprocess
@@ -276,7 +294,10 @@ def run_session(
         if isinstance(due, ConsentDue):
             session.consent(participant.consent())
         elif isinstance(due, SetupDue):
-            session.setup(due.step, executor.setup(due))
+            result, ok = executor.setup(due)
+            if not ok:  # in silico a step fails the same way again: never loop on it
+                raise RuntimeError(f"set-up step {due.step} failed: {result.get('error', result)}")
+            session.setup(due.step, result, ok)
         elif isinstance(due, SurveyDue):
             session.survey(due.step, participant.answer(due))
         elif isinstance(due, BreakDue):

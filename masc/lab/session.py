@@ -32,7 +32,7 @@ import numpy as np
 
 from masc.lab.metrics import METRIC_KEYS, part_metric_keys
 from masc.lab.studies import Study
-from schemas import TrialConfig
+from schemas import PupilBaselineMm, TrialConfig
 from schemas.survey import SurveyAnswer, SurveyError, score, validate
 
 #: Survey columns of trials.csv, in order (empty where a study does not ask that survey).
@@ -335,14 +335,26 @@ class Session:
             return {"recordings": ss.pupil_baseline_recordings, "seconds": ss.pupil_baseline_s}
         return {}
 
+    def pupil_baseline(self) -> PupilBaselineMm | None:
+        """The baseline measured by the session's pupil step (None: no step, or it was marked
+        done by hand without a measurement: the estimator then measures one in each trial)."""
+        from masc.lab.pupil import baseline_of
+
+        for sl in self.slots:
+            if sl.setup == "pupil_baseline" and sl.done:
+                return baseline_of(sl.result)
+        return None
+
     def _trial_due(self, cur: Slot) -> TrialDue:
         a = len(cur.attempts)
         s = self.study
+        base = self.pupil_baseline()
+        over = {**self.overrides, **({"pupil_baseline": base} if base is not None else {})}
         if cur.phase == "training":
             assert cur.training_index is not None
             i = cur.training_index
             tt = s.training[i]
-            extra = dict(self.overrides)
+            extra = dict(over)
             extra.setdefault("max_time_s", tt.max_time_s)
             # attempts of a training trial after the first get their own id and seed
             tid = f"{self.participant}-train{i + 1:02d}" + (f"-a{a}" if a else "")
@@ -365,7 +377,7 @@ class Session:
             trial_id=f"{self.participant}-t{cur.position:02d}-a{a}",
             seed=derived_seed(self.seed, self.k, pos, a, _TSEED),
             participant_seed=self.participant_seed,
-            **self.overrides,
+            **over,
         )
         return TrialDue(
             cfg, cur.id, "trial", cur.position, a, cur.condition, None, s.restart.on_obstacle_hit

@@ -15,6 +15,7 @@ from typing import Annotated, Any, Literal
 import numpy as np
 from pydantic import Field
 
+from masc.lab.pupil import simulated_recordings
 from masc.runtime.config import Frac, NonNeg, Params, Pos, load_params
 from schemas.workload import GazeSampleData
 from services.participant.eyes import EyeModel, EyeParams, load_eye_population
@@ -103,15 +104,10 @@ def simulate_participant(
     rng = np.random.default_rng([pseed, 0x6A])
     dwell_scale = math.exp(rng.normal(0.0, sim.dwell_scale_log_sd))
     load_off = rng.normal(0.0, sim.load_sd)
-    k = 0
-    # Pupil baseline: the protocol's recordings, looking at the road, no secondary task.
-    recordings = []
-    for _ in range(sim.baseline_recordings):
-        rec = []
-        for _ in range(round(sim.baseline_recording_s * rate)):
-            rec.append(eye.sample(k / rate, "driving", 0.0))
-            k += 1
-        recordings.append(rec)
+    # Pupil baseline: the protocol's recordings, looking at the road, no secondary task (the
+    # session's baseline step, masc.lab.pupil)
+    recordings = simulated_recordings(eye, sim.baseline_recordings, sim.baseline_recording_s, rate)
+    k = sum(len(r) for r in recordings)
     baseline = PupilBaseline.from_samples(recordings)
     samples: list[GazeSampleData] = []
     segments = []

@@ -17,7 +17,7 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import AsyncIterator
+from collections.abc import AsyncIterator, Callable
 from contextlib import asynccontextmanager
 from pathlib import Path
 from typing import Any
@@ -152,6 +152,24 @@ class Runtime:
             and res["g29_window_deg"] == 90.0
         )
         return res, ok
+
+    def measure_pupil(
+        self, recordings: int, seconds: float, progress: Callable[[dict[str, Any]], None]
+    ) -> tuple[dict[str, Any], bool]:
+        """The pupil baseline step from the eye-tracker host's `eyes/gaze` (masc.lab.pupil):
+        `recordings` of `seconds` each, the participant looking at the road."""
+        from masc.lab.pupil import record_from_bus, summarise
+        from schemas import TOPICS
+
+        if self.bus is None:
+            raise RuntimeError("no bus: the service runs without a deployment")
+
+        def report(i: int, elapsed_s: float, samples: int) -> None:
+            progress({"recording": i, "of": recordings, "elapsed_s": round(elapsed_s, 1),
+                      "seconds": seconds, "samples": samples})  # fmt: skip
+
+        recs = record_from_bus(self.bus, recordings, seconds, report)
+        return summarise(recs, seconds, 1.0 / TOPICS["eyes/gaze"].period_s)
 
     def estop(self, active: bool, reason: str = "") -> None:
         """The emergency stop on the bus, at once and then at 1 Hz while active (a process that

@@ -28,6 +28,7 @@ from masc.lab.session import (
     Done,
     Session,
     SessionError,
+    SetupDue,
     SurveyDue,
     TrialDue,
     attempt_dir,
@@ -62,6 +63,9 @@ class Live:
     phase: str = "idle"  # idle | preparing | armed | running | closing | simulating
     error: str = ""
     last_result: dict[str, Any] = field(default_factory=dict)
+    #: a set-up step being measured: its step and progress (the pupil baseline's recording,
+    #: elapsed time, samples)
+    measuring: dict[str, Any] = field(default_factory=dict)
 
 
 class SessionManager:
@@ -271,6 +275,58 @@ class SessionManager:
         else:
             raise SessionError(f"no attempt under way to {command}")
 
+    # -- set-up steps measured on the rig ---------------------------------------------------------
+
+    def measure(
+        self,
+        sid: int,
+        step: str,
+        fn: Callable[[Callable[[dict[str, Any]], None]], tuple[dict[str, Any], bool]],
+    ) -> None:
+        """Measure set-up step `step` in the session's worker: `fn(progress)` returns the
+        step's result and whether it passed; the step is journaled when it ends (a failed one
+        stays due, to be repeated). Progress is in the session's state (`measuring`)."""
+        lv = self.live(sid)
+        with lv.lock:
+            if lv.worker is not None and lv.worker.is_alive():
+                raise Busy(f"session {sid} is busy ({lv.phase})")
+            due = lv.engine.next()
+            if not isinstance(due, SetupDue) or due.step != step:
+                raise SessionError(f"set-up step {step!r} is not due now: {describe(due)}")
+            lv.phase = "measuring"
+            lv.error = ""
+            lv.measuring = {"step": step}
+            lv.worker = threading.Thread(
+                target=self._measure, args=(lv, step, fn), daemon=True, name=f"setup-{sid}-{step}"
+            )
+            lv.worker.start()
+        self.store.log("experimenter", f"setup-{step}-measure", {}, sid)
+
+    def _measure(
+        self,
+        lv: Live,
+        step: str,
+        fn: Callable[[Callable[[dict[str, Any]], None]], tuple[dict[str, Any], bool]],
+    ) -> None:
+        try:
+            result, ok = fn(lambda p: lv.measuring.update(p))
+        except Exception as exc:  # the step fails, never the service
+            result, ok = {"error": f"{type(exc).__name__}: {exc}"}, False
+            traceback.print_exc()
+        with lv.lock:
+            try:
+                before = len(lv.engine.journal)
+                lv.engine.setup(step, result, ok)
+                self._commit(lv, before)
+                if not ok:
+                    lv.error = f"set-up {step} not passed: {result.get('error', '')}"
+            except SessionError as exc:  # aborted (the participant withdrew) while it measured
+                lv.error = f"set-up {step} not kept: {exc}"
+            finally:
+                lv.measuring = {}
+                lv.phase = "idle"
+        self.store.log("experimenter", f"setup-{step}", {"ok": ok}, lv.sid)
+
     def wait_idle(self, sid: int, timeout_s: float = 600.0) -> None:
         lv = self.live(sid)
         w = lv.worker
@@ -332,6 +388,7 @@ class SessionManager:
                 "due": describe(due),
                 "progress": eng.progress(),
                 "phase": lv.phase,
+                "measuring": dict(lv.measuring),
                 "running": lv.running.trial_id if lv.running is not None else None,
                 "error": lv.error,
                 "last_result": lv.last_result,
@@ -417,6 +474,8 @@ def describe(due: Any) -> dict[str, Any]:
             label=due.label,
             training_kind=due.training_kind,
             track=due.config.track,
+            # the session's pupil baseline the attempt runs with (None: calibrated in the trial)
+            pupil_baseline=pb.model_dump() if (pb := due.config.pupil_baseline) else None,
         )
     elif isinstance(due, Done):
         d.update(reason=due.reason, detail=due.detail)

@@ -31,7 +31,9 @@ class SetupResult(BaseModel):
     model_config = ConfigDict(extra="forbid")
     ok: bool = True
     result: dict[str, float | int | str | bool | None] = Field(default_factory=dict)
-    #: wheel: measure it now from the wheel gateway's readings (the result and ok come from it)
+    #: wheel: measure it now from the wheel gateway's readings (the result and ok come from it);
+    #: pupil_baseline: record it from the eye tracker (in the background: the state's
+    #: `measuring` shows its progress, the step is journaled when the recordings end)
     measure: bool = False
 
 
@@ -95,10 +97,16 @@ def setup(
 ) -> dict[str, Any]:
     result, ok = dict(body.result), body.ok
     if body.measure:
-        if step != "wheel":
-            raise Invalid(f"only the wheel set-up is measured here, not {step!r}")
+        if step not in ("wheel", "pupil_baseline"):
+            raise Invalid(f"only the wheel and the pupil baseline are measured here, not {step!r}")
         if runtime is None or runtime.bus is None:
-            raise Invalid("no deployment to measure the wheel on")
+            raise Invalid(f"no deployment to measure the {step.replace('_', ' ')} on")
+        if step == "pupil_baseline":
+            # a minute or more: measured in the session's worker, its progress in the state
+            detail = sessions.state(sid)["due"].get("detail", {})
+            n, secs = int(detail.get("recordings", 2)), float(detail.get("seconds", 30.0))
+            sessions.measure(sid, step, lambda progress: runtime.measure_pupil(n, secs, progress))
+            return {**sessions.state(sid), "setup": {"step": step, "measuring": True}}
         result, ok = runtime.measure_wheel()
     sessions.act(sid, lambda s: s.setup(step, result, ok), "experimenter", f"setup-{step}")
     return {**sessions.state(sid), "setup": {"step": step, "ok": ok, "result": result}}

@@ -129,9 +129,10 @@ def test_dashboard_and_survey_page(tmp_path):
             dash.wait_for_selector("#attempts tbody tr:nth-child(2)")
             rows = dash.locator("#attempts tbody tr")
             assert rows.count() == 2 and "kept" in rows.nth(0).text_content()
-            dash.wait_for_function("document.getElementById('plot').naturalWidth > 300",
-                                   timeout=60_000)  # fmt: skip
-            assert dash.get_attribute("#plot", "data-trial") == "sub-01-t02-a0"
+            # the last attempt's figure (the first one's may be drawn while the second runs)
+            dash.wait_for_function("(() => { const p = document.getElementById('plot');"
+                                   " return p.dataset.trial === 'sub-01-t02-a0'"
+                                   " && p.naturalWidth > 300; })()", timeout=60_000)  # fmt: skip
             assert dash.evaluate("document.getElementById('p-trials').value") == 2
             with dash.expect_download() as dl:
                 dash.click("#dl-trials")

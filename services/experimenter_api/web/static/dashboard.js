@@ -555,7 +555,7 @@ function renderSession(st) {
   $("btn-restart").disabled = !(d.kind === "trial" && live);
   $("btn-stop").disabled = !running;
   $("btn-resume").disabled = !running;
-  $("btn-next").disabled = done || d.kind === "consent" || running || st.phase === "simulating";
+  $("btn-next").disabled = done || d.kind === "consent" || running || st.phase === "simulating" || st.phase === "measuring";
   $("btn-next").firstChild.textContent = d.kind === "break" ? "Break done" : "Next (skip)";
   $("btn-abort").disabled = done || st.phase === "simulating";
   $("btn-simulate").hidden = !(st.kind === "simulated" && st.executor === "inprocess");
@@ -565,16 +565,35 @@ function renderSession(st) {
     $("setup-text").textContent = d.step === "wheel"
       ? "Hands off the wheel, wheel centred: measure the torque sensor's zero and drift, the range and autocentre."
       : d.step === "eye_calibration" ? "Calibrate the eye tracker with its own software, then mark it done."
-        : `Record the pupil baseline (${d.detail.recordings || 2} × ${d.detail.seconds || 30} s), then mark it done.`;
-    $("btn-measure").hidden = d.step !== "wheel";
+        : `Pupil baseline: the participant looks at the road, no task, while the eye tracker records ${d.detail.recordings || 2} × ${d.detail.seconds || 30} s.`;
+    $("btn-measure").hidden = !(d.step === "wheel" || d.step === "pupil_baseline");
+    $("btn-measure").firstChild.textContent = d.step === "pupil_baseline" ? "Record the pupil baseline" : "Measure the wheel";
+    const m = st.measuring || {};
+    $("btn-measure").disabled = st.phase === "measuring";
+    $("btn-setup-done").disabled = st.phase === "measuring";
+    $("btn-setup-failed").disabled = st.phase === "measuring";
+    $("setup-progress").hidden = !m.step;
+    if (m.step) {
+      $("setup-progress").textContent = m.recording
+        ? `Recording ${m.recording} of ${m.of}: ${fmt(m.elapsed_s, 1)} of ${m.seconds} s, ${m.samples} samples`
+        : "Starting the recording…";
+    }
   }
   const rows = Object.entries(st.setup || {}).map(([step, r]) => el("tr", {},
     el("th", { scope: "row" }, step.replace("_", " ")),
     el("td", {}, el("span", { class: `pill ${r.ok ? "ok" : "crit"}` }, r.ok ? "ok" : "failed")),
-    el("td", { class: "mono" }, Object.entries(r).filter(([k]) => k !== "ok").map(([k, v]) => `${k} ${typeof v === "number" ? fmt(v, 3) : v}`).join(", "))));
+    el("td", { class: "mono" }, Object.entries(r).filter(([k]) => k !== "ok").map(([k, v]) => `${k} ${setupValue(k, v)}`).join(", "))));
   $("setup-results").tBodies[0].replaceChildren(...rows);
   if (st.last_result && st.last_result.trial) renderResult(st.last_result);
   else if (!ui.attempts || !ui.attempts.length) renderResult(null);
+}
+
+// a set-up result's value: counts as they are, other numbers to 3 decimals, the pupil
+// recordings as valid/samples each
+function setupValue(k, v) {
+  if (typeof v === "number") return /samples|readings|valid/.test(k) ? String(v) : fmt(v, 3);
+  if (Array.isArray(v)) return v.map((x) => (x && typeof x === "object" ? `${x.valid}/${x.samples} valid` : String(x))).join(" · ");
+  return String(v);
 }
 
 function controlMsg(text, bad = false) {
@@ -619,6 +638,13 @@ const actions = {
   },
   simulate: () => act("simulate", "POST", `${S()}/simulate`),
   measure: async () => {
+    const d = ui.state && ui.state.due;
+    if (d && d.kind === "setup" && d.step === "pupil_baseline") {
+      // recorded in the background: the session's state shows its progress, then its result
+      const r = await act("record the pupil baseline", "POST", `${S()}/setup/pupil_baseline`, { measure: true });
+      if (r) controlMsg("recording the pupil baseline: its progress is under Set-up");
+      return;
+    }
     const r = await act("measure the wheel", "POST", `${S()}/setup/wheel`, { measure: true });
     if (r && r.setup && !r.setup.ok) controlMsg(`wheel set-up not passed: ${JSON.stringify(r.setup.result)}`, true);
   },
