@@ -32,8 +32,8 @@ from services.arbiter.params import ArbiterParams
 from world.steering import SteeringParams
 
 
-def plan_sample(plan: AutonomyPlan, t_s: float) -> tuple[float, float, bool]:
-    """(delta_a, u, within_horizon) of a plan message at time t_s (linear interpolation)."""
+def plan_sample(plan: AutonomyPlan, t_s: float) -> tuple[float, bool]:
+    """(delta_a, within_horizon) of a plan message at time t_s (linear interpolation)."""
     n = len(plan.delta_a_rad)
     k = (t_s - plan.t0_s) / plan.dt_s
     inside = -1e-9 <= k <= n - 1 + 1e-9
@@ -41,8 +41,7 @@ def plan_sample(plan: AutonomyPlan, t_s: float) -> tuple[float, float, bool]:
     i = min(int(k), n - 2) if n > 1 else 0
     f = k - i if n > 1 else 0.0
     d = plan.delta_a_rad[i] + (plan.delta_a_rad[min(i + 1, n - 1)] - plan.delta_a_rad[i]) * f
-    u = plan.speed_mps[i] + (plan.speed_mps[min(i + 1, n - 1)] - plan.speed_mps[i]) * f
-    return float(d), float(u), inside
+    return float(d), inside
 
 
 class SteeringPid:
@@ -150,7 +149,7 @@ class ArbiterCore(Core):
         plan_ok = False
         delta_a = delta_c
         if isinstance(plan, AutonomyPlan):
-            delta_a, _, inside = plan_sample(plan, t_s)
+            delta_a, inside = plan_sample(plan, t_s)
             plan_ok = inside and plan.status in ("ok", "buffered")
             if not inside:
                 flags.append("plan-expired")

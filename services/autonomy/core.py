@@ -200,8 +200,7 @@ class AutonomyCore(Core):
         the future would leave the arbiter without a plan sample ("plan-expired") until then."""
         if self.latency_s >= 0:
             return self.latency_s
-        if self.receding is None:
-            return 0.0
+        assert self.receding is not None  # called for the NMPC's executor only
         rp = self.receding.p
         if rp.latency_mode == "emulated" and rp.latency_source == "fixed":
             return rp.latency_s

@@ -28,12 +28,16 @@ from masc.runtime.mcaplog import read_log, read_metadata
 from masc.runtime.replay import Published, Recorded, receive_rule, replay
 from masc.runtime.stamp import stamp
 from schemas import (
+    AutonomyPlan,
     EmergencyStop,
     Heartbeat,
     HumanTorque,
     Message,
     TrialConfig,
+    VehicleState,
     WheelCommand,
+    WheelState,
+    WorkloadEstimate,
     unstamped,
 )
 
@@ -769,6 +773,119 @@ def _supervisor_lost_check(r: Replayed) -> list[str]:
     )
 
 
+#: the arbiter at the extremes of Eq. 3.2/3.4 and its limits: the participant takes over (1.2 Nm
+#: on the wheel: beta falls to its floor s1), an over- then an under-loaded participant with the
+#: eyes off the road (|w - 50| > 25: s1's upper half, Eq. 3.4's added assistance), a faulty plan
+#: 0.4 rad off (tau_a at its +2.5 Nm limit), the wheel's state missing for 0.4 s just after the
+#: wheel dropped out (the watchdog trip at 4.3 s)
+TAKEOVER_S = (14.0, 15.0)
+TAKEOVER_NM = 1.2
+OVERLOAD_S = (16.0, 18.0, 19.0)
+PLAN_OFF_S = (29.5, 30.5)
+PLAN_OFF_RAD = 0.4
+WHEEL_GAP_S = (4.5, 4.9)
+
+
+def _arbiter_extremes(rec: list[Recorded]) -> list[Recorded]:
+    o0, o1, o2 = OVERLOAD_S
+    out = []
+    for r in rec:
+        msg = r.msg
+        if r.key == "wheel/state" and _within(r, *WHEEL_GAP_S):
+            continue
+        if r.key == "wheel/state" and _within(r, *TAKEOVER_S):
+            assert isinstance(msg, WheelState)
+            msg = msg.model_copy(update={"tau_h_nm": TAKEOVER_NM})
+        elif r.key == "workload/estimate" and _within(r, o0, o2):
+            assert isinstance(msg, WorkloadEstimate)
+            w, e = (90.0, 0.4) if _within(r, o0, o1) else (10.0, 0.6)
+            msg = msg.model_copy(update={"w": w, "e": e})
+        elif r.key == "autonomy/plan" and _within(r, *PLAN_OFF_S):
+            assert isinstance(msg, AutonomyPlan)
+            msg = msg.model_copy(
+                update={"delta_a_rad": [d + PLAN_OFF_RAD for d in msg.delta_a_rad]}
+            )
+        out.append(Recorded(r.key, msg, r.log_time_ns))
+    return out
+
+
+def _outputs_in(r: Replayed, a: float, b: float) -> list[Any]:
+    return [p.msg for p in r.outputs if p.key == "arbiter/output" and a <= p.t_s < b]
+
+
+def _arbiter_extremes_check(r: Replayed) -> list[str]:
+    take = _outputs_in(r, TAKEOVER_S[0] + 0.5, TAKEOVER_S[1])
+    over = _outputs_in(r, OVERLOAD_S[0] + 0.2, OVERLOAD_S[1])
+    under = _outputs_in(r, OVERLOAD_S[1] + 0.2, OVERLOAD_S[2])
+    off = _outputs_in(r, *PLAN_OFF_S)
+    gap = _outputs_in(r, WHEEL_GAP_S[0] + 0.3, WHEEL_GAP_S[1])
+    return (
+        _beta_range(r, "modified")
+        + _need(
+            bool(take) and all(o.tau_hat > 0.31 for o in take) and min(o.beta for o in take) < 0.5,
+            "the participant's takeover: tau_hat past s2's midpoint, beta near its floor",
+        )
+        + _need(
+            bool(over) and all(o.w == 90.0 and o.e == 0.4 for o in over),
+            "an over-loaded participant, eyes off the road",
+        )
+        + _need(bool(under) and all(o.w == 10.0 for o in under), "an under-loaded participant")
+        + _need(
+            bool(over) and max(o.beta for o in over) > 1.0,
+            "Eq. 3.4's added assistance above 1 (eyes off the road, |w - 50| = 40)",
+        )
+        + _need(
+            bool(off) and max(o.tau_a_nm for o in off) == 2.5,
+            "a plan 0.4 rad off: tau_a held at its +2.5 Nm limit",
+        )
+        + _need(
+            bool(gap) and all("wheel-stale" in o.flags for o in gap),
+            "the wheel's state missing after its drop-out",
+        )
+    )
+
+
+def _arbiter_supervisor_lost_check(r: Replayed) -> list[str]:
+    cmd = [p for p in r.outputs if p.key == "wheel/command" and not p.shutdown]
+    lost_at = SUPERVISOR_UNTIL_S - 0.1 + 1.0
+    end = cmd[-1].t_s if cmd else 0.0
+    return (
+        _need(any(p.msg.engage for p in cmd if p.t_s < SUPERVISOR_UNTIL_S), "engaged before")
+        + _need(bool(cmd) and not cmd[-1].msg.engage, "no engagement once the supervisor is lost")
+        + _need(lost_at < end < lost_at + 0.05, "the process ends at the loss")
+    )
+
+
+#: the preview driver far off its path: the vehicle slow (5 m/s: the 8 m minimum preview) and
+#: its heading 1.5 rad to the left, then to the right, of the road's (its pure pursuit asks
+#: beyond the 30 deg road-wheel limit both ways, its arm torque saturates at its strength)
+YAW_OFF_S = (10.0, 10.5, 11.0)
+YAW_OFF_RAD = 1.5
+
+
+def _driver_extremes(rec: list[Recorded]) -> list[Recorded]:
+    y0, y1, y2 = YAW_OFF_S
+    out = []
+    for r in rec:
+        msg = r.msg
+        if r.key == "vehicle/state" and _within(r, y0, y2):
+            assert isinstance(msg, VehicleState)
+            off = YAW_OFF_RAD if _within(r, y0, y1) else -YAW_OFF_RAD
+            msg = msg.model_copy(update={"yaw_rad": msg.yaw_rad + off, "u_mps": 5.0})
+        out.append(Recorded(r.key, msg, r.log_time_ns))
+    return out
+
+
+def _driver_extremes_check(r: Replayed) -> list[str]:
+    lim = 4.0  # config/driver.yaml preview.torque_max_nm
+    tq = [p.msg.tau_h_nm for p in r.outputs if p.key == "driver/torque"
+          and YAW_OFF_S[0] <= p.t_s < YAW_OFF_S[2] + 0.1]  # fmt: skip
+    return _torque(r, 0.3) + _need(
+        bool(tq) and max(tq) == lim and min(tq) == -lim,
+        "the arm torque at its strength both ways (the heading off the road's)",
+    )
+
+
 CASES: tuple[Case, ...] = (
     Case("vehicle", "vehicle", "services.vehicle.core", _vehicle),
     Case(
@@ -805,6 +922,24 @@ CASES: tuple[Case, ...] = (
         "services.arbiter.core",
         _arbiter,
         delegates=("services.arbiter.consolidation",),
+    ),
+    Case(
+        "arbiter-extremes",
+        "arbiter",
+        "services.arbiter.core",
+        _arbiter_extremes_check,
+        overrides={"consolidation": "modified"},
+        delegates=("services.arbiter.consolidation",),
+        edit=_arbiter_extremes,
+    ),
+    # the supervisor's heartbeat stops: no engagement, no torque, the process ends
+    Case(
+        "arbiter-supervisor-lost",
+        "arbiter",
+        "services.arbiter.core",
+        _arbiter_supervisor_lost_check,
+        delegates=("services.arbiter.consolidation",),
+        edit=_supervisor_lost,
     ),
     # the other consolidation modes on the same inputs (the trial ran adaptive)
     # Eq. 3.4 needs the eyes: its workload is the live estimator's, replayed on the recorded gaze
@@ -860,6 +995,14 @@ CASES: tuple[Case, ...] = (
         "services.driver.core",
         lambda r: _torque(r, 0.3),
         overrides={"driver": "preview"},
+    ),
+    Case(
+        "driver-preview-extremes",
+        "driver",
+        "services.driver.core",
+        _driver_extremes_check,
+        overrides={"driver": "preview"},
+        edit=_driver_extremes,
     ),
     Case(
         "driver-hands-off",

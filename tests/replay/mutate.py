@@ -79,9 +79,10 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "every plan has 80 samples (horizon_s / plan_dt_s): n > 1 and n > 2 agree",
         ),
         (
-            "u = plan.speed_mps[i] + (plan.speed_mps[min(i + 1, n - 1)] - plan.speed_mps[i]) * f",
-            "u = plan.speed_mps[i] + (plan.speed_mps[(i + 1)] - plan.speed_mps[i]) * f",
-            "i <= n - 2, so i + 1 <= n - 1 already (and the arbiter does not use u)",
+            "k = min(max(k, 0.0), n - 1.0)",
+            "k = min(max(k, 0.0), n - (1.1))",
+            "k > n - 1.1 is a plan older than 3.945 s (80 samples of 0.05 s): a plan is stale "
+            "after 3 s (its deadline in schemas/topics.py) and never sampled that late",
         ),
         (
             "dt = self.period_s if self.t_prev is None else max(0.0, t_s - self.t_prev)",
@@ -124,6 +125,28 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "threaded (real-time) latency only; a replay emulates it, and latencies are >= 0",
         ),
         (
+            "return max(0.0, min(recent)) if recent else 0.0",
+            "return max(0.0, min(recent)) if recent else (1.0)",
+            "threaded (real-time) latency only; a replay emulates it",
+        ),
+        (
+            "recent = self.receding.latencies_s[-20:]",
+            "recent = self.receding.latencies_s[(20):]",
+            "threaded (real-time) latency only; a replay emulates it",
+        ),
+        (
+            'if rp.latency_mode == "emulated" and rp.latency_source == "fixed":',
+            "if rp.latency_mode == \"emulated\" and (rp.latency_source != 'fixed'):",
+            "config/nmpc.yaml: latency_source fixed, so the executor's emulated latencies are "
+            "that same fixed value, which the measured branch then returns (after the first "
+            "solve, which has no plan in force to predict across)",
+        ),
+        (
+            "solve_time_ms=float(max(0.0, res.solve_time_ms)),",
+            "solve_time_ms=float((res.solve_time_ms)),",
+            "solve_time_ms is a measured wall time: ignored by the replay's comparison",
+        ),
+        (
             "n = max(0, math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))",
             "n = max((1), math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))",
             "t_eff_s - t includes the 0.22 s solve latency: at least 22 prediction steps",
@@ -135,6 +158,19 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.driver.core": (
+        (
+            "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
+            "if (not (so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m)):",
+            "every obstacle then counts as seen from the first step; a lane change acts only "
+            "from avoid_ramp_in_m (50 m) before the preview point (at most 25 m ahead), inside "
+            "the 80 m at which the original notices it (config/driver.yaml)",
+        ),
+        (
+            "u = max(veh.u_mps, 0.0)",
+            "u = (veh.u_mps)",
+            "u enters only as max(lookahead_min_m, lookahead_time_s * u): a negative u gives the "
+            "same minimum",
+        ),
         (
             "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
             "if (so not in self.seen or 0.0 <= so - veh.s_m <= p.obstacle_preview_m):",
@@ -355,6 +391,14 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "cmd, tau_h = float(tau_cmd_nm or 0.0), float(tau_h_nm or (1.0))",
             "a driver torque of exactly 0 read as 1 Nm: still under the 3.5 Nm allowance, the "
             "only use of it (config/wheel_gateway.yaml)",
+        ),
+    ),
+    "services.workload.core": (
+        (
+            "self.params = params or load_workload_params()",
+            "self.params = (params and load_workload_params())",
+            "the factory (services.workload.build) passes load_workload_params(): the same "
+            "parameters either way",
         ),
     ),
     "services.workload.estimator": (

@@ -75,8 +75,8 @@ def test_plan_sample_interpolates_and_flags_horizon():
         iterations=0,
         cost=0.0,
     )
-    assert plan_sample(p, 1.25) == (0.5, 11.0, True)
-    assert plan_sample(p, 5.0)[2] is False
+    assert plan_sample(p, 1.25) == (0.5, True)
+    assert plan_sample(p, 5.0)[1] is False
     assert plan_sample(p, 5.0)[0] == 2.0
 
 
