@@ -33,6 +33,7 @@ from schemas import (
     Heartbeat,
     HumanTorque,
     Message,
+    PupilBaselineMm,
     TrialConfig,
     VehicleState,
     WheelCommand,
@@ -534,6 +535,24 @@ def _workload_estimator(r: Replayed) -> list[str]:
     )
 
 
+def _workload_baseline(r: Replayed) -> list[str]:
+    """With the session's pupil baseline: live estimates once the 4 s window has filled, no
+    30 s calibration."""
+    est = [(p.t_s, p.msg.state) for p in r.outputs if p.key == "workload/estimate"]
+    first_ok = next((t for t, st in est if st == "ok"), None)
+    return _need(
+        first_ok is not None and first_ok < 6.0, "live estimates within 6 s (no calibration)"
+    ) + _need(any(st == "no-eye-data" for _, st in est), "the gaze stream lost")
+
+
+def _workload_known_low(r: Replayed) -> list[str]:
+    est = r.of("workload/estimate")
+    return _need(
+        bool(est) and all(e.w == 20.0 and e.p_high == 0.0 for e in est),
+        "w = 20: p_high held at 0",
+    )
+
+
 def _surveillance(r: Replayed) -> list[str]:
     out = r.of("surveillance/outcome")
     return (
@@ -886,8 +905,59 @@ def _driver_extremes_check(r: Replayed) -> list[str]:
     )
 
 
+#: the vehicle steered off the road and one obstacle on the track: the hand wheel at +0.8 rad
+#: for 0.7 s then -0.8 rad for 0.7 s (a swerve: wheels lift off, the car leaves the road)
+SWERVE_S = (20.0, 20.7, 21.4)
+SWERVE_RAD = 0.8
+
+
+def _vehicle_swerve(rec: list[Recorded]) -> list[Recorded]:
+    a, b, c = SWERVE_S
+    out = []
+    for r in rec:
+        msg = r.msg
+        if r.key == "wheel/state" and _within(r, a, c):
+            assert isinstance(msg, WheelState)
+            ang = SWERVE_RAD if _within(r, a, b) else -SWERVE_RAD
+            msg = msg.model_copy(update={"angle_rad": ang})
+        out.append(Recorded(r.key, msg, r.log_time_ns))
+    return out
+
+
+def _vehicle_swerve_check(r: Replayed) -> list[str]:
+    events = [m.kind for m in r.of("vehicle/event")]
+    return (
+        _need("liftoff" in events, "wheels lifting off in the swerve")
+        + _need("off_road" in events, "off the road")
+        + _need(events.count("obstacle_hit") <= 1, "at most the one obstacle hit")
+    )
+
+
+#: the participant's own process frozen 0.4 s: its eye tracker's clock catches up afterwards
+PARTICIPANT_FROZEN_S = ((12.0, 12.4),)
+
+
+def _participant_frozen(r: Replayed) -> list[str]:
+    t = [p.t_s for p in r.outputs if p.key == "eyes/gaze"]
+    gaps = [b - a for a, b in pairwise(t)]
+    after = [x for x in t if 12.4 <= x < 14.4]
+    return (
+        _torque(r, 0.3)
+        + _need(any(g >= 0.35 for g in gaps), "no gaze sample while frozen")
+        + _need(55 <= len(after) <= 65, "30 Hz again at once after it (no burst, no lag)")
+    )
+
+
 CASES: tuple[Case, ...] = (
     Case("vehicle", "vehicle", "services.vehicle.core", _vehicle),
+    Case(
+        "vehicle-swerve",
+        "vehicle",
+        "services.vehicle.core",
+        _vehicle_swerve_check,
+        overrides={"obstacle_count": 1},
+        edit=_vehicle_swerve,
+    ),
     Case(
         "wheel_gateway",
         "wheel_gateway",
@@ -989,6 +1059,23 @@ CASES: tuple[Case, ...] = (
         # start is retried cold) depends on the machine's load, not only on the inputs
         settings=NMPC_DETERMINISTIC,
     ),
+    # the NMPC's solve latency drawn from samples (the other emulated source): its executor's
+    # latency estimate is then the shortest sample
+    Case(
+        "autonomy-nmpc-samples",
+        "autonomy",
+        "services.autonomy.core",
+        _autonomy_nmpc,
+        overrides={"autonomy": "nmpc"},
+        tolerance=Tolerance(rel=1e-5, abs=1e-7),
+        ignored=("solve_time_ms",),
+        settings={
+            "nmpc": {
+                **NMPC_DETERMINISTIC["nmpc"],
+                "receding": {"latency_source": "samples", "latency_samples_s": [0.15, 0.3]},
+            }
+        },
+    ),
     Case(
         "driver-preview",
         "driver",
@@ -1018,6 +1105,14 @@ CASES: tuple[Case, ...] = (
         _participant,
         overrides={"driver": "model"},
     ),
+    Case(
+        "participant-frozen",
+        "participant",
+        "services.participant.core",
+        _participant_frozen,
+        overrides={"driver": "model"},
+        frozen=PARTICIPANT_FROZEN_S,
+    ),
     # the same participant with every other answer on the wrong paddle (lapse rate 0.5, the
     # model's maximum): the answers that surveillance-lapses scores
     Case(
@@ -1042,6 +1137,26 @@ CASES: tuple[Case, ...] = (
         _workload_estimator,
         overrides={"workload": "estimator"},
         delegates=("services.workload.estimator",),
+    ),
+    # the session's pupil baseline step done (TrialConfig.pupil_baseline): the recorded
+    # participant's mean pupils over its first 30 s of gaze, what the in-trial fallback measures
+    Case(
+        "workload-estimator-baseline",
+        "workload",
+        "services.workload.core",
+        _workload_baseline,
+        overrides={
+            "workload": "estimator",
+            "pupil_baseline": PupilBaselineMm(left_mm=4.258, right_mm=4.183, n_samples=773),
+        },
+        delegates=("services.workload.estimator",),
+    ),
+    Case(
+        "workload-known-low",
+        "workload",
+        "services.workload.known",
+        _workload_known_low,
+        overrides={"workload": "known:20"},
     ),
     Case("surveillance", "surveillance", "services.surveillance.core", _surveillance),
     # the task off (urgency none): the idle screen's heartbeat

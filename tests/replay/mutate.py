@@ -64,6 +64,12 @@ _FINITE_IN = (
 EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     "services.arbiter.core": (
         (
+            "beta = min(max(beta, 0.0), self.p.beta_max)",
+            "beta = min((beta), self.p.beta_max)",
+            "Eq. 3.2's beta is at least s1 >= 0.1, Eq. 3.4 adds dbeta >= 0 (e <= 1), the other "
+            "modes give 1: never below 0",
+        ),
+        (
             "inside = -1e-9 <= k <= n - 1 + 1e-9",
             "inside = -1e-9 <= k <= n - 1 + (1.1000000000000001e-09)",
             _TOL,
@@ -82,6 +88,12 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "k = min(max(k, 0.0), n - 1.0)",
             "k = min(max(k, 0.0), n - (1.1))",
             "k > n - 1.1 is a plan older than 3.945 s (80 samples of 0.05 s): a plan is stale "
+            "after 3 s (its deadline in schemas/topics.py) and never sampled that late",
+        ),
+        (
+            "k = min(max(k, 0.0), n - 1.0)",
+            "k = min(max(k, 0.0), (n + 1.0))",
+            "k > n - 1 is a plan older than 3.95 s (80 samples of 0.05 s): a plan is stale "
             "after 3 s (its deadline in schemas/topics.py) and never sampled that late",
         ),
         (
@@ -110,14 +122,10 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "the solver names (geometric, ipopt) are far shorter than 32 characters",
         ),
         (
-            'if rp.latency_mode == "emulated" and rp.latency_source == "fixed":',
-            "if (rp.latency_mode == 'emulated' or rp.latency_source == 'fixed'):",
-            "config/nmpc.yaml: latency_mode emulated in a replay, latency_source fixed",
-        ),
-        (
             'if rp.latency_mode == "emulated" and rp.latency_source == "samples":',
             "if (rp.latency_mode == 'emulated' or rp.latency_source == 'samples'):",
-            "not reached: the fixed latency of config/nmpc.yaml returns on the line before",
+            "emulated in every replay: `and` and `or` agree (and with the fixed latency of "
+            "config/nmpc.yaml it returns on the line before)",
         ),
         (
             "return max(0.0, min(recent)) if recent else 0.0",
@@ -135,16 +143,26 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "threaded (real-time) latency only; a replay emulates it",
         ),
         (
-            'if rp.latency_mode == "emulated" and rp.latency_source == "fixed":',
-            "if rp.latency_mode == \"emulated\" and (rp.latency_source != 'fixed'):",
-            "config/nmpc.yaml: latency_source fixed, so the executor's emulated latencies are "
-            "that same fixed value, which the measured branch then returns (after the first "
-            "solve, which has no plan in force to predict across)",
-        ),
-        (
             "solve_time_ms=float(max(0.0, res.solve_time_ms)),",
             "solve_time_ms=float((res.solve_time_ms)),",
             "solve_time_ms is a measured wall time: ignored by the replay's comparison",
+        ),
+        (
+            "solve_time_ms=float(max(0.0, res.solve_time_ms)),",
+            "solve_time_ms=float(max((1.0), res.solve_time_ms)),",
+            "solve_time_ms is a measured wall time: ignored by the replay's comparison",
+        ),
+        (
+            "rate = 0.0",
+            "rate = (1.0)",
+            "no wheel state at an NMPC tick: never in the recording (its wheel gateway was "
+            "never stopped)",
+        ),
+        (
+            "n = max(0, math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))",
+            "n = (math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-09))",
+            "t_eff_s - t includes the solve latency (0.22 s, or at least 0.15 s drawn): never "
+            "a negative number of prediction steps",
         ),
         (
             "n = max(0, math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))",
@@ -184,6 +202,25 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.participant.core": (
+        (
+            "self._paddle: tuple[bool, bool] = (False, False)",
+            "self._paddle: tuple[bool, bool] = ((True), False)",
+            "the value at creation: the first step resets it (t >= _paddle_until = -1) before "
+            "it is published",
+        ),
+        (
+            "return 0.0",
+            "return (1.0)",
+            "its one caller (_defer) returns before it when |lateral| > the tolerance; equal "
+            "floats exactly never occur",
+            "time_to_tolerance_s",
+        ),
+        (
+            "if percept is not None and self.view.percept_new:",
+            "if (percept is not None or self.view.percept_new):",
+            "a new percept is never None (Perception.look sets percept_new only when it hands "
+            "one on)",
+        ),
         (
             "self._paddle_until = -1.0",
             "self._paddle_until = (1.0)",
@@ -236,6 +273,18 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.vehicle.core": (
+        (
+            "force = min(force, dl.engine_power_max_w / max(u, dl.power_limit_speed_floor_mps))",
+            "force = (force)",
+            "the demanded acceleration is bounded by ax_max(u) (config/vehicle.yaml), whose "
+            "force stays under the engine's power at every speed (3.2 kN against 7.1 kN at "
+            "20 m/s, 9.1 kN against 142 kN at 1 m/s)",
+        ),
+        (
+            "n = max(0, min(n, p.integration.max_substeps_per_call))",
+            "n = (min(n, p.integration.max_substeps_per_call))",
+            _CLOCK,
+        ),
         (
             "n = max(0, min(n, p.integration.max_substeps_per_call))",
             "n = max(0, (n))",
@@ -403,15 +452,36 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     ),
     "services.workload.estimator": (
         (
-            "self._filled = False",
-            "self._filled = (True)",
-            "without a stored pupil baseline (a trial's factory passes none) the estimate "
-            "calibrates for 30 s, long after the 4 s window has filled",
-        ),
-        (
             "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
             "w=(max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
             "w is a moving average of values between w_moderate and w_high (within 0..100)",
+        ),
+        (
+            "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
+            "w=min(100.0, max(0.0, w)), e=min((1.1), max(0.0, e)), p_high=float(self._post),",
+            "e is a moving average of fractions of samples (within 0..1)",
+        ),
+        (
+            "p_window=p_window, model_probs=probs, confidence=float(min(1.0, max(0.0, conf))),",
+            "p_window=p_window, model_probs=probs, confidence=float(min(1.0, (conf))),",
+            "conf = |2 P(high) - 1| x a valid fraction: never below 0",
+        ),
+        (
+            "self._base_l or self._base_r",
+            "(self._base_l and self._base_r)",
+            "the recorded tracker reports both pupils or neither (no one-eyed sample in the log)",
+        ),
+    ),
+    "services.workload.known": (
+        (
+            "p_high = min(1.0, max(0.0, (self.w - 50.0) / 50.0))",
+            "p_high = (max(0.0, (self.w - 50.0) / 50.0))",
+            "w <= 100 (TrialConfig's known:W range): (w - 50) / 50 <= 1",
+        ),
+        (
+            "p_high = min(1.0, max(0.0, (self.w - 50.0) / 50.0))",
+            "p_high = min((1.1), max(0.0, (self.w - 50.0) / 50.0))",
+            "w <= 100 (TrialConfig's known:W range): (w - 50) / 50 <= 1",
         ),
     ),
 }
