@@ -253,7 +253,9 @@ class ArbiterCore(Core):
             flags.append("wheel-disengaged")
             self._lose("wheel-disengaged")
             self.was_engaged = False
-        elif self.was_engaged and ws is not None and wheel_ok and not ws.header.valid:
+        elif self.was_engaged and present and ws is not None and not ws.header.valid:
+            # the wheel is there but vouches for none of its readings: its torque sensor (an
+            # invalid state is never fresh, so `ws` is the latest one received)
             self._lose("torque-sensor-lost")
         # the fresh actions that give the permission back
         pressed = ws is not None and ws.resume_button

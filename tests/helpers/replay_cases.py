@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from masc.lab.processes import build_core
-from masc.runtime.config import SETTINGS_ENV, apply_settings, raw_config
+from masc.runtime.config import SETTINGS_ENV, apply_settings, load_params, raw_config
 from masc.runtime.core import Core
 from masc.runtime.heartbeat import SUPERVISOR
 from masc.runtime.mcaplog import read_log, read_metadata
@@ -41,6 +41,7 @@ from schemas import (
     WorkloadEstimate,
     unstamped,
 )
+from world.steering import SteeringParams
 
 REPO = Path(__file__).resolve().parents[2]
 #: the recorded inputs: a real-time trial (every service its own process on the bus)
@@ -803,6 +804,9 @@ OVERLOAD_S = (16.0, 18.0, 19.0)
 PLAN_OFF_S = (29.5, 30.5)
 PLAN_OFF_RAD = 0.4
 WHEEL_GAP_S = (4.5, 4.9)
+#: and the wheel's torque sensor lost for 0.2 s (its states flagged invalid): the torque path
+#: waits for a resume
+SENSOR_LOST_S = (34.0, 34.2)
 
 
 def _arbiter_extremes(rec: list[Recorded]) -> list[Recorded]:
@@ -812,7 +816,10 @@ def _arbiter_extremes(rec: list[Recorded]) -> list[Recorded]:
         msg = r.msg
         if r.key == "wheel/state" and _within(r, *WHEEL_GAP_S):
             continue
-        if r.key == "wheel/state" and _within(r, *TAKEOVER_S):
+        if r.key == "wheel/state" and _within(r, *SENSOR_LOST_S):
+            assert isinstance(msg, WheelState)
+            msg = msg.model_copy(update={"header": msg.header.model_copy(update={"valid": False})})
+        elif r.key == "wheel/state" and _within(r, *TAKEOVER_S):
             assert isinstance(msg, WheelState)
             msg = msg.model_copy(update={"tau_h_nm": TAKEOVER_NM})
         elif r.key == "workload/estimate" and _within(r, o0, o2):
@@ -861,7 +868,23 @@ def _arbiter_extremes_check(r: Replayed) -> list[str]:
             bool(gap) and all("wheel-stale" in o.flags for o in gap),
             "the wheel's state missing after its drop-out",
         )
+        + _need(
+            any("torque-sensor-lost" in o.flags for o in _outputs_in(r, SENSOR_LOST_S[0], 36.0)),
+            "the torque sensor lost: the torque path waits for a resume",
+        )
     )
+
+
+#: the arbiter's process started 5 s into the trial (a restart): no engagement until a resume
+LATE_START_S = ((0.0, 5.0),)
+
+
+def _arbiter_late_start(r: Replayed) -> list[str]:
+    out = r.of("arbiter/output")
+    return _need(
+        bool(out) and "arbiter-restarted" in out[0].flags and "awaiting-resume" in out[0].flags,
+        "a restart noticed: awaiting a resume",
+    ) + _need(r.outputs[0].t_s >= 5.0, "nothing before its start")
 
 
 def _arbiter_supervisor_lost_check(r: Replayed) -> list[str]:
@@ -876,32 +899,50 @@ def _arbiter_supervisor_lost_check(r: Replayed) -> list[str]:
 
 
 #: the preview driver far off its path: the vehicle slow (5 m/s: the 8 m minimum preview) and
-#: its heading 1.5 rad to the left, then to the right, of the road's (its pure pursuit asks
-#: beyond the 30 deg road-wheel limit both ways, its arm torque saturates at its strength)
-YAW_OFF_S = (10.0, 10.5, 11.0)
+#: its heading 1.5 rad to the left, to the right, then to the left again of the road's (its
+#: pure pursuit asks beyond the 30 deg road-wheel limit each way); the wheel where the driver
+#: wants it the first two times (at the limit: the arm's torque then shows the limit), far from
+#: it the third (the arm's torque at its strength)
+YAW_OFF_S = (10.0, 10.5, 11.0, 11.5)
 YAW_OFF_RAD = 1.5
 
 
 def _driver_extremes(rec: list[Recorded]) -> list[Recorded]:
-    y0, y1, y2 = YAW_OFF_S
+    y0, y1, y2, y3 = YAW_OFF_S
+    st = load_params("steering", SteeringParams)
+    at_limit = math.radians(st.road_wheel_limit_deg) * st.steering_ratio
     out = []
     for r in rec:
         msg = r.msg
-        if r.key == "vehicle/state" and _within(r, y0, y2):
+        if r.key == "vehicle/state" and _within(r, y0, y3):
             assert isinstance(msg, VehicleState)
-            off = YAW_OFF_RAD if _within(r, y0, y1) else -YAW_OFF_RAD
+            off = -YAW_OFF_RAD if _within(r, y1, y2) else YAW_OFF_RAD
             msg = msg.model_copy(update={"yaw_rad": msg.yaw_rad + off, "u_mps": 5.0})
+        elif r.key == "wheel/state" and _within(r, y0, y2):
+            assert isinstance(msg, WheelState)
+            sign = -1.0 if _within(r, y0, y1) else 1.0
+            msg = msg.model_copy(update={"angle_rad": sign * at_limit, "rate_radps": 0.0})
         out.append(Recorded(r.key, msg, r.log_time_ns))
     return out
 
 
 def _driver_extremes_check(r: Replayed) -> list[str]:
     lim = 4.0  # config/driver.yaml preview.torque_max_nm
-    tq = [p.msg.tau_h_nm for p in r.outputs if p.key == "driver/torque"
-          and YAW_OFF_S[0] <= p.t_s < YAW_OFF_S[2] + 0.1]  # fmt: skip
-    return _torque(r, 0.3) + _need(
-        bool(tq) and max(tq) == lim and min(tq) == -lim,
-        "the arm torque at its strength both ways (the heading off the road's)",
+    y0, y1, y2, y3 = YAW_OFF_S
+
+    def torques(a: float, b: float) -> list[float]:
+        return [p.msg.tau_h_nm for p in r.outputs if p.key == "driver/torque"
+                and a + 0.05 <= p.t_s < b]  # fmt: skip
+
+    at_limit = torques(y0, y1) + torques(y1, y2)
+    far = torques(y2, y3)
+    return (
+        _torque(r, 0.3)
+        + _need(
+            bool(at_limit) and max(abs(t) for t in at_limit) < 0.01,
+            "no torque with the wheel at the limit the driver asks for (each way)",
+        )
+        + _need(bool(far) and max(abs(t) for t in far) == lim, "the arm's torque at its strength")
     )
 
 
@@ -1001,6 +1042,14 @@ CASES: tuple[Case, ...] = (
         overrides={"consolidation": "modified"},
         delegates=("services.arbiter.consolidation",),
         edit=_arbiter_extremes,
+    ),
+    Case(
+        "arbiter-late-start",
+        "arbiter",
+        "services.arbiter.core",
+        _arbiter_late_start,
+        delegates=("services.arbiter.consolidation",),
+        frozen=LATE_START_S,
     ),
     # the supervisor's heartbeat stops: no engagement, no torque, the process ends
     Case(

@@ -64,6 +64,17 @@ _FINITE_IN = (
 EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     "services.arbiter.core": (
         (
+            "i = min(int(k), n - 2) if n > 1 else 0",
+            "i = (int(k)) if n > 1 else 0",
+            "differs only at k = n - 1 exactly (f then 0 instead of 1): the same last sample",
+        ),
+        (
+            "self.button_prev = False",
+            "self.button_prev = (True)",
+            "the value at creation: the recorded wheel's resume button is not pressed at the "
+            "first step, which sets it",
+        ),
+        (
             "beta = min(max(beta, 0.0), self.p.beta_max)",
             "beta = min((beta), self.p.beta_max)",
             "Eq. 3.2's beta is at least s1 >= 0.1, Eq. 3.4 adds dbeta >= 0 (e <= 1), the other "
@@ -138,6 +149,11 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "threaded (real-time) latency only; a replay emulates it",
         ),
         (
+            "return max(0.0, min(recent)) if recent else 0.0",
+            "return max(0.0, min(recent)) if (not recent) else 0.0",
+            "threaded (real-time) latency only; a replay emulates it",
+        ),
+        (
             "recent = self.receding.latencies_s[-20:]",
             "recent = self.receding.latencies_s[(20):]",
             "threaded (real-time) latency only; a replay emulates it",
@@ -178,6 +194,18 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     "services.driver.core": (
         (
             "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
+            "if so not in self.seen and (0.0 <= so - veh.s_m > p.obstacle_preview_m):",
+            "every obstacle then counts as seen while still far ahead; a lane change acts only "
+            "from avoid_ramp_in_m (50 m) before the preview point (at most 25 m ahead), inside "
+            "the 80 m at which the original notices it (config/driver.yaml)",
+        ),
+        (
+            "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
+            "if so not in self.seen and (1.0) <= so - veh.s_m <= p.obstacle_preview_m:",
+            "an obstacle is noticed 80 m ahead (obstacle_preview_m), long before it is within 1 m",
+        ),
+        (
+            "if so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m:",
             "if (not (so not in self.seen and 0.0 <= so - veh.s_m <= p.obstacle_preview_m)):",
             "every obstacle then counts as seen from the first step; a lane change acts only "
             "from avoid_ramp_in_m (50 m) before the preview point (at most 25 m ahead), inside "
@@ -202,6 +230,12 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.participant.core": (
+        (
+            "self._paddle: tuple[bool, bool] = (False, False)",
+            "self._paddle: tuple[bool, bool] = (False, (True))",
+            "the value at creation: the first step resets it (t >= _paddle_until = -1) before "
+            "it is published",
+        ),
         (
             "self._paddle: tuple[bool, bool] = (False, False)",
             "self._paddle: tuple[bool, bool] = ((True), False)",

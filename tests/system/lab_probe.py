@@ -7,6 +7,13 @@ result as JSON.
 `marker ENDPOINT OUT`: on the sim host: for each attempt started, publishes `sync/marker` at
 known trial times (its own clock: the time base), appending (label, t_mono_ns) to OUT.
 
+With a lab PKI folder as the last argument, `runner` and `marker` connect over mutual TLS as
+the runner identity.
+
+`intrude ENDPOINT PKI SECONDS`: on the eye host, under its workload identity: puts wheel commands
+(claiming the arbiter's name in their headers, a huge sequence number) for SECONDS; and a client
+with no certificate of its own tries the router. Prints what happened as JSON.
+
 `clocks ENDPOINT SECONDS`: prints every `system/clock` message (JSON lines) with this host's
 CLOCK_REALTIME and CLOCK_MONOTONIC at receipt (the test's ground truth: a time namespace offsets
 the monotonic clock, not the real-time one).
@@ -25,14 +32,18 @@ from schemas import AttemptInfo, SyncMarker, TrialConfig, TrialControl, unstampe
 MARKER_TIMES_S = (7.0, 9.5, 12.0, 14.5, 17.0, 19.5, 22.0, 24.5)
 
 
-def runner(endpoint: str, profile: str, seconds: float, out: str) -> None:
+def _args(endpoint: str, pki: str | None) -> BusArgs:
+    return BusArgs(connect=[endpoint], pki=pki, tls_identity="runner" if pki else None)
+
+
+def runner(endpoint: str, profile: str, seconds: float, out: str, pki: str | None = None) -> None:
     from masc.lab.processes import PROCESSES
     from masc.lab.realtime import RealtimeExecutor
     from masc.runtime.processes import load_profile
 
     cfg = TrialConfig(trial_id="lab1", driver="human", workload="estimator", max_time_s=seconds,
                       consolidation="adaptive")  # fmt: skip
-    with open_session(BusArgs(connect=[endpoint])) as s:
+    with open_session(_args(endpoint, pki)) as s:
         bus = Bus(s, "runner", cfg.trial_id)
         ex = RealtimeExecutor(bus, load_profile(profile), PROCESSES, Path(out), start_on="auto",
                               ready_timeout_s=90.0, result_timeout_s=90.0)  # fmt: skip
@@ -42,8 +53,8 @@ def runner(endpoint: str, profile: str, seconds: float, out: str) -> None:
         bus.close()
 
 
-def marker(endpoint: str, out: str) -> None:
-    with open_session(BusArgs(connect=[endpoint])) as s:
+def marker(endpoint: str, out: str, pki: str | None = None) -> None:
+    with open_session(_args(endpoint, pki)) as s:
         bus = Bus(s, "runner", "")
         ctl = bus.inbox(("trial/control",), any_trial=True)
         started: dict[str, int] = {}
@@ -67,6 +78,48 @@ def marker(endpoint: str, out: str) -> None:
             time.sleep(0.0005)
 
 
+def intrude(endpoint: str, pki: str, seconds: float) -> None:
+    import subprocess
+
+    from schemas import Header, WheelCommand
+    from schemas.codec import encode
+
+    out: dict[str, object] = {}
+    with open_session(BusArgs(connect=[endpoint], pki=pki, tls_identity="workload")) as s:
+        end = time.monotonic() + 10
+        while not list(s.info.routers_zid()) and time.monotonic() < end:
+            time.sleep(0.1)
+        out["workload_connected"] = bool(list(s.info.routers_zid()))
+        n = 0
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            n += 1
+            hdr = Header(t_mono_ns=time.monotonic_ns(), t_sim_s=0.0, seq=2**60 + n, valid=True,
+                         trial_id="", source="arbiter")  # fmt: skip
+            s.put("masc/wheel/command", encode(WheelCommand(header=hdr, tau_ff_nm=2.5,
+                                                            engage=True)))  # fmt: skip
+            time.sleep(0.05)
+        out["puts"] = n
+    # a client with the lab's CA but no certificate of its own: the router refuses it
+    conf = {"mode": "client", "scouting": {"multicast": {"enabled": False}},
+            "connect": {"endpoints": [endpoint], "timeout_ms": -1, "exit_on_failure": False},
+            "transport": {"link": {"tls": {"root_ca_certificate": f"{pki}/ca.pem"}}}}  # fmt: skip
+    code = (
+        "import sys, zenoh\n"
+        "s = zenoh.open(zenoh.Config.from_json5(sys.argv[1]))\n"
+        "print('connected' if list(s.info.routers_zid()) else 'alone', flush=True)\n"
+    )
+    p = subprocess.Popen([sys.executable, "-c", code, json.dumps(conf)], stdout=subprocess.PIPE,
+                         stderr=subprocess.DEVNULL, text=True)  # fmt: skip
+    try:
+        got, _ = p.communicate(timeout=5.0)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        got, _ = p.communicate()
+    out["no_certificate_connected"] = "connected" in got
+    print(json.dumps(out), flush=True)
+
+
 def clocks(endpoint: str, seconds: float) -> None:
     with open_session(BusArgs(connect=[endpoint])) as s:
         inbox = Bus(s, "test", "").inbox(("system/clock",), any_trial=True)
@@ -83,8 +136,10 @@ def clocks(endpoint: str, seconds: float) -> None:
 if __name__ == "__main__":
     what, *args = sys.argv[1:]
     if what == "runner":
-        runner(args[0], args[1], float(args[2]), args[3])
+        runner(args[0], args[1], float(args[2]), args[3], *args[4:5])
     elif what == "marker":
-        marker(args[0], args[1])
+        marker(args[0], args[1], *args[2:3])
+    elif what == "intrude":
+        intrude(args[0], args[1], float(args[2]))
     elif what == "clocks":
         clocks(args[0], float(args[1]))

@@ -275,3 +275,91 @@ def check_log(log: Path, faults: dict[str, float]) -> None:
     assert [t for t, _ in est if t > faults["undelay"] + 8.0], "back after the reset"
     print(json.dumps({"offset_error_ms_max": round(max(errors_ms), 3), "marker_ms": diffs_ms,
                       "marker_delivery_sim_ms": delivery_ms, "faults": measured}))  # fmt: skip
+
+
+PKI_TRIAL_S = 50.0
+
+
+def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
+    """The same three hosts with the lab's PKI (`masc up --pki`): every link mutual TLS, the
+    router's access control from the topic table. A real-time trial with the live estimate from
+    the eye host runs; the eye host's workload identity puts wheel commands (the arbiter's name
+    in their headers, a huge sequence number) and none reaches the log, while the router's log
+    names the refusal; a client with no certificate of its own is refused."""
+    from masc.lab.certs import make_lab_pki
+    from masc.runtime.mcaplog import read_log
+
+    ns, _ = lab
+    gaze = tmp_path / "gaze.csv"
+    gaze_file(gaze)
+    prof = profile(tmp_path, gaze)
+    data = tmp_path / "data"
+    pki = tmp_path / "pki"
+    # the router's certificate names the addresses the other hosts reach it at
+    make_lab_pki(pki, hosts=(SIM_EYE, SIM_EXP, "127.0.0.1", "localhost"))
+    py = sys.executable
+    procs: list[subprocess.Popen] = []
+
+    def start(host: str, argv: list[str], log: str, time_ns: bool = False):
+        pre = ["ip", "netns", "exec", ns[host]]
+        if time_ns:
+            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--fork"]
+        env = {**os.environ, "MASC_HOST": host, "MASC_ROLES": host, "PYTHONPATH": str(REPO_ROOT)}
+        fh = open(tmp_path / log, "w")  # noqa: SIM115 - the process's log
+        p = subprocess.Popen([*pre, py, *argv], cwd=REPO_ROOT, env=env, stdout=fh,
+                             stderr=subprocess.STDOUT)  # fmt: skip
+        procs.append(p)
+        return p
+
+    up = ["-m", "masc.lab.cli", "up", "--profile", str(prof), "--data", str(data), "--pki",
+          str(pki)]  # fmt: skip
+    try:
+        start("sim", [*up, "--host", "sim", "--workdir", str(tmp_path / "w-sim")], "sim.log")
+        start("eye", [*up, "--host", "eye", "--workdir", str(tmp_path / "w-eye"), "--connect",
+                      f"tls/{SIM_EYE}:{PORT}"], "eye.log", time_ns=True)  # fmt: skip
+        start("experimenter", [*up, "--host", "experimenter", "--workdir",
+                               str(tmp_path / "w-exp"), "--connect", f"tls/{SIM_EXP}:{PORT}"],
+              "exp.log")  # fmt: skip
+        runner = start("experimenter", [str(HERE / "lab_probe.py"), "runner",
+                                        f"tls/{SIM_EXP}:{PORT}", str(prof), str(PKI_TRIAL_S),
+                                        str(data), str(pki)], "runner.log")  # fmt: skip
+        # the attempt under way (its log growing), then the eye host's intrusion
+        end = time.monotonic() + 150
+        while time.monotonic() < end and not list(data.rglob("trial.mcap*")):
+            assert runner.poll() is None, (tmp_path / "runner.log").read_text()
+            time.sleep(0.2)
+        time.sleep(10.0)
+        intruder = start("eye", [str(HERE / "lab_probe.py"), "intrude", f"tls/{SIM_EYE}:{PORT}",
+                                 str(pki), "4.0"], "intrude.log", time_ns=True)  # fmt: skip
+        intruder.wait(60)
+        runner.communicate(timeout=PKI_TRIAL_S + 90)
+    finally:
+        for p in reversed(procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+    result = json.loads((tmp_path / "runner.log").read_text().strip().splitlines()[-1])
+    assert result["ended_by"] in ("max_time", "finished"), result
+    intrusion = json.loads((tmp_path / "intrude.log").read_text().strip().splitlines()[-1])
+    assert intrusion["workload_connected"] and intrusion["puts"] > 50, intrusion
+    assert not intrusion["no_certificate_connected"], "a client without a certificate got in"
+    msgs = list(read_log(data / "lab1" / "trial.mcap"))
+    cmds = [m for k, m, _ in msgs if k == "wheel/command"]
+    assert len(cmds) > 30 * PKI_TRIAL_S, "the arbiter's commands flowed throughout"
+    assert all(m.header.seq < 2**40 for m in cmds), "an intruder's command reached the log"
+    # the eye host's data over its TLS link: its clock, its gaze, the live estimate
+    eye_clock = [m for k, m, _ in msgs if k == "system/clock" and m.host == "eye"]
+    assert eye_clock and eye_clock[-1].converged
+    assert abs(eye_clock[-1].offset_ns + OFFSET_S * 10**9) < 2e6
+    assert len([k for k, _, _ in msgs if k == "eyes/gaze"]) > 25 * (PKI_TRIAL_S - 5)
+    est = [m for k, m, _ in msgs if k == "workload/estimate"]
+    assert est and {m.source for m in est} == {"estimator"}
+    assert any(m.state == "ok" for m in est), "the live estimate over the TLS link"
+    routers = list((tmp_path / "w-sim").rglob("router.log"))
+    assert routers, "the sim host's router log"
+    log = routers[0].read_text()
+    assert "CertCommonName(workload)" in log and "unauthorized to Put (ingress)" in log

@@ -240,6 +240,27 @@ def test_short_wheel_gap_and_plan_loss_only_flag():
     assert any("plan-expired" in f or "plan-stale" in f for _, f in late)
 
 
+def test_a_lost_torque_sensor_is_a_fault():
+    """The wheel present but its readings invalid (the torque sensor lost, the motor still
+    engaged): the permission is gone until a resume, even once the sensor is back."""
+    core = ArbiterCore(TrialConfig())
+    inp = Inputs(core.inputs)
+    inp.deliver("autonomy/plan", plan(n=600), 0.0)
+
+    def w(k):
+        st = _wheel(k >= 40)
+        if 100 <= k < 110:
+            st.header = unstamped(valid=False)
+        return st
+
+    seq = _drive(core, inp, range(200), w)
+    assert any(e for t, e, _ in seq if t < 1.0)
+    assert any("torque-sensor-lost" in f for t, _, f in seq if 1.0 <= t < 1.1)
+    after = [(e, f) for t, e, f in seq if t >= 1.0]
+    assert not any(e for e, _ in after), "no engagement after the loss without a resume"
+    assert "awaiting-resume" in seq[-1][2] and "torque-sensor-lost" in seq[-1][2]
+
+
 def test_a_lost_wheel_is_a_fault():
     core = ArbiterCore(TrialConfig())
     inp = Inputs(core.inputs)
