@@ -28,8 +28,7 @@ def _coverage_paused(item: pytest.Item):
     return cov
 
 
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_setup(item):
+def _without_coverage_if_slow(item: pytest.Item):
     cov = _coverage_paused(item)
     try:
         return (yield)
@@ -38,24 +37,10 @@ def pytest_runtest_setup(item):
             cov.start()
 
 
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_call(item):
-    cov = _coverage_paused(item)
-    try:
-        return (yield)
-    finally:
-        if cov is not None:
-            cov.start()
-
-
-@pytest.hookimpl(wrapper=True)
-def pytest_runtest_teardown(item):
-    cov = _coverage_paused(item)
-    try:
-        return (yield)
-    finally:
-        if cov is not None:
-            cov.start()
+# set-up, call and tear-down of a slow test each run with coverage paused
+pytest_runtest_setup = pytest.hookimpl(wrapper=True)(_without_coverage_if_slow)
+pytest_runtest_call = pytest.hookimpl(wrapper=True)(_without_coverage_if_slow)
+pytest_runtest_teardown = pytest.hookimpl(wrapper=True)(_without_coverage_if_slow)
 
 
 @pytest.fixture

@@ -30,6 +30,7 @@ from masc.runtime.stamp import stamp
 from schemas import (
     AutonomyPlan,
     EmergencyStop,
+    GazeSample,
     Heartbeat,
     HumanTorque,
     Message,
@@ -534,6 +535,21 @@ def _workload_estimator(r: Replayed) -> list[str]:
         + _need("no-eye-data" in states, "the gaze stream lost (the participant frozen)")
         + _need(states.count("ok") >= 20, "at least 2 s of live estimates")
     )
+
+
+#: a tracker keeps its own clock: its timestamps (t_device_s) start far from the trial's 0
+TRACKER_EPOCH_S = 5000.0
+
+
+def _tracker_epoch(rec: list[Recorded]) -> list[Recorded]:
+    out = []
+    for r in rec:
+        msg = r.msg
+        if r.key == "eyes/gaze":
+            assert isinstance(msg, GazeSample)
+            msg = msg.model_copy(update={"t_device_s": msg.t_device_s + TRACKER_EPOCH_S})
+        out.append(Recorded(r.key, msg, r.log_time_ns))
+    return out
 
 
 def _workload_baseline(r: Replayed) -> list[str]:
@@ -1186,6 +1202,7 @@ CASES: tuple[Case, ...] = (
         _workload_estimator,
         overrides={"workload": "estimator"},
         delegates=("services.workload.estimator",),
+        edit=_tracker_epoch,
     ),
     # the session's pupil baseline step done (TrialConfig.pupil_baseline): the recorded
     # participant's mean pupils over its first 30 s of gaze, what the in-trial fallback measures
@@ -1199,6 +1216,7 @@ CASES: tuple[Case, ...] = (
             "pupil_baseline": PupilBaselineMm(left_mm=4.258, right_mm=4.183, n_samples=773),
         },
         delegates=("services.workload.estimator",),
+        edit=_tracker_epoch,
     ),
     Case(
         "workload-known-low",

@@ -321,6 +321,23 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
         (
             "n = max(0, min(n, p.integration.max_substeps_per_call))",
+            "n = max((1), min(n, p.integration.max_substeps_per_call))",
+            "every replayed step after the first covers 10 ms (10 substeps): n is never 0 there",
+        ),
+        (
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "if (lifted[0] and lifted[(3)]) or (lifted[1] and lifted[3]):",
+            "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
+            "harder steering saturates at the road-wheel limit)",
+        ),
+        (
+            "if self._obs_xy.shape[0] == 0:",
+            "if self._obs_xy.shape[(1)] == 0:",
+            "every replayed track has obstacles: the array is (n, 2) with n >= 1, so shape[0] "
+            "== 0 and shape[1] == 0 are both false",
+        ),
+        (
+            "n = max(0, min(n, p.integration.max_substeps_per_call))",
             "n = max(0, (n))",
             "a replay steps the vehicle every 10 ms: 10 substeps, far under the cap",
         ),
@@ -485,6 +502,29 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.workload.estimator": (
+        (
+            "span = float(win.t[-1] - self._first_t) + self.period if self._first_t is not None "
+            "else 0.0",
+            "span = float(win.t[-1] - self._first_t) + self.period if self._first_t is not None "
+            "else (1.0)",
+            "no sample yet: update() returns before this when the buffer is empty",
+        ),
+        ("and span >= self.fp.window_s - 1e-6", "and span >= self.fp.window_s - (1.1e-06)", _TOL),
+        (
+            "raw_w = self.op.w_moderate + (self.op.w_high - self.op.w_moderate) * self._post",
+            "raw_w = self.op.w_moderate + ((self.op.w_high + self.op.w_moderate)) * self._post",
+            "the probability mapping: config/workload.yaml maps w by decision",
+        ),
+        (
+            "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
+            "w=min(100.0, max((1.0), w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
+            "w is a moving average of values between w_moderate and w_high (50 and 100)",
+        ),
+        (
+            "p_window=p_window, model_probs=probs, confidence=float(min(1.0, max(0.0, conf))),",
+            "p_window=p_window, model_probs=probs, confidence=float(min((1.1), max(0.0, conf))),",
+            "conf = |2 P(high) - 1| x a valid fraction: never above 1",
+        ),
         (
             "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
             "w=(max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",

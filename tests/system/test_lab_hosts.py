@@ -112,6 +112,36 @@ def profile(tmp: Path, gaze: Path) -> Path:
     return p
 
 
+class Hosts:
+    """The processes started in the test's namespaces (the eye host's in its time namespace),
+    each with its log in `tmp`; `stop()` ends them all."""
+
+    def __init__(self, ns: dict[str, str], tmp: Path) -> None:
+        self.ns, self.tmp = ns, tmp
+        self.procs: list[subprocess.Popen] = []
+
+    def start(self, host: str, argv: list[str], log: str, time_ns: bool = False, **kw):
+        pre = ["ip", "netns", "exec", self.ns[host]]
+        if time_ns:
+            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--fork"]
+        env = {**os.environ, "MASC_HOST": host, "MASC_ROLES": host, "PYTHONPATH": str(REPO_ROOT)}
+        fh = open(self.tmp / log, "w")  # noqa: SIM115 - the process's log
+        p = subprocess.Popen([*pre, sys.executable, *argv], cwd=REPO_ROOT, env=env, stdout=fh,
+                             stderr=subprocess.STDOUT, **kw)  # fmt: skip
+        self.procs.append(p)
+        return p
+
+    def stop(self) -> None:
+        for p in reversed(self.procs):
+            if p.poll() is None:
+                p.terminate()
+        for p in self.procs:
+            try:
+                p.wait(20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+
+
 def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
     ns, dev = lab
     gaze = tmp_path / "gaze.csv"
@@ -122,18 +152,8 @@ def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
     ctl.write_text(json.dumps({"delay_ms": 0, "delay_up_ms": 0, "stall": False, "drop": 0}))
     markers = tmp_path / "markers.jsonl"
     py = sys.executable
-    procs: list[subprocess.Popen] = []
-
-    def start(host: str, argv: list[str], log: str, time_ns: bool = False, **kw):
-        pre = ["ip", "netns", "exec", ns[host]]
-        if time_ns:
-            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--fork"]
-        env = {**os.environ, "MASC_HOST": host, "MASC_ROLES": host, "PYTHONPATH": str(REPO_ROOT)}
-        fh = open(tmp_path / log, "w")  # noqa: SIM115 - the process's log
-        p = subprocess.Popen([*pre, py, *argv], cwd=REPO_ROOT, env=env, stdout=fh,
-                             stderr=subprocess.STDOUT, **kw)  # fmt: skip
-        procs.append(p)
-        return p
+    hosts = Hosts(ns, tmp_path)
+    start = hosts.start
 
     up = ["-m", "masc.lab.cli", "up", "--profile", str(prof), "--data", str(data)]
     try:
@@ -196,14 +216,7 @@ def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
         relay(delay_ms=0.0, drop=1)  # and every connection of the eye host reset
         runner.communicate(timeout=TRIAL_S + 60)
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        hosts.stop()
     result = json.loads((tmp_path / "runner.log").read_text().strip().splitlines()[-1])
     assert result["ended_by"] in ("max_time", "finished"), result
     log = data / "lab1" / "trial.mcap"
@@ -297,19 +310,8 @@ def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
     pki = tmp_path / "pki"
     # the router's certificate names the addresses the other hosts reach it at
     make_lab_pki(pki, hosts=(SIM_EYE, SIM_EXP, "127.0.0.1", "localhost"))
-    py = sys.executable
-    procs: list[subprocess.Popen] = []
-
-    def start(host: str, argv: list[str], log: str, time_ns: bool = False):
-        pre = ["ip", "netns", "exec", ns[host]]
-        if time_ns:
-            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--fork"]
-        env = {**os.environ, "MASC_HOST": host, "MASC_ROLES": host, "PYTHONPATH": str(REPO_ROOT)}
-        fh = open(tmp_path / log, "w")  # noqa: SIM115 - the process's log
-        p = subprocess.Popen([*pre, py, *argv], cwd=REPO_ROOT, env=env, stdout=fh,
-                             stderr=subprocess.STDOUT)  # fmt: skip
-        procs.append(p)
-        return p
+    hosts = Hosts(ns, tmp_path)
+    start = hosts.start
 
     up = ["-m", "masc.lab.cli", "up", "--profile", str(prof), "--data", str(data), "--pki",
           str(pki)]  # fmt: skip
@@ -334,14 +336,7 @@ def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
         intruder.wait(60)
         runner.communicate(timeout=PKI_TRIAL_S + 90)
     finally:
-        for p in reversed(procs):
-            if p.poll() is None:
-                p.terminate()
-        for p in procs:
-            try:
-                p.wait(20)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        hosts.stop()
     result = json.loads((tmp_path / "runner.log").read_text().strip().splitlines()[-1])
     assert result["ended_by"] in ("max_time", "finished"), result
     intrusion = json.loads((tmp_path / "intrude.log").read_text().strip().splitlines()[-1])
