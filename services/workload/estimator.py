@@ -85,7 +85,14 @@ class WorkloadEstimator:
         last = self.buf.last_t
         if last is not None and s.t_device_s < last - 1e-9:
             # Tracker clock went back (device restarted): samples before are another timeline.
+            # What was measured on it counts on: the times the window's fill and the in-trial
+            # pupil baseline are reckoned from move to the new timeline with the clock.
             self.buf.clear()
+            jump = s.t_device_s - last
+            if self._first_t is not None:
+                self._first_t += jump
+            if self._base_t0 is not None:
+                self._base_t0 += jump
         if last is not None and s.t_device_s == last:
             return  # duplicate delivery
         self.buf.append(s)

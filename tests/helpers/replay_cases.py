@@ -537,17 +537,29 @@ def _workload_estimator(r: Replayed) -> list[str]:
     )
 
 
-#: a tracker keeps its own clock: its timestamps (t_device_s) start far from the trial's 0
+#: a tracker keeps its own clock: its timestamps (t_device_s) start far from the trial's 0; it
+#: delivers every 40th sample twice; restarted at 25 s, its clock starts again 1000 s earlier
 TRACKER_EPOCH_S = 5000.0
+TRACKER_RESTART_S = 25.0
+TRACKER_RESTART_BACK_S = 1000.0
 
 
-def _tracker_epoch(rec: list[Recorded]) -> list[Recorded]:
+def _tracker_clock(rec: list[Recorded]) -> list[Recorded]:
     out = []
+    n = 0
     for r in rec:
         msg = r.msg
         if r.key == "eyes/gaze":
             assert isinstance(msg, GazeSample)
-            msg = msg.model_copy(update={"t_device_s": msg.t_device_s + TRACKER_EPOCH_S})
+            t = msg.t_device_s + TRACKER_EPOCH_S
+            if r.log_time_ns >= TRACKER_RESTART_S * 1e9:
+                t -= TRACKER_RESTART_BACK_S
+            msg = msg.model_copy(update={"t_device_s": t})
+            n += 1
+            if n % 40 == 0:  # delivered again 1 ms later
+                out.append(Recorded(r.key, msg, r.log_time_ns))
+                out.append(Recorded(r.key, msg.model_copy(), r.log_time_ns + 1_000_000))
+                continue
         out.append(Recorded(r.key, msg, r.log_time_ns))
     return out
 
@@ -812,12 +824,12 @@ def _supervisor_lost_check(r: Replayed) -> list[str]:
 #: the arbiter at the extremes of Eq. 3.2/3.4 and its limits: the participant takes over (1.2 Nm
 #: on the wheel: beta falls to its floor s1), an over- then an under-loaded participant with the
 #: eyes off the road (|w - 50| > 25: s1's upper half, Eq. 3.4's added assistance), a faulty plan
-#: 0.4 rad off (tau_a at its +2.5 Nm limit), the wheel's state missing for 0.4 s just after the
-#: wheel dropped out (the watchdog trip at 4.3 s)
+#: 0.4 rad off to each side in turn (tau_a and the PID's integral at their limits), the wheel's
+#: state missing for 0.4 s just after the wheel dropped out (the watchdog trip at 4.3 s)
 TAKEOVER_S = (14.0, 15.0)
 TAKEOVER_NM = 1.2
 OVERLOAD_S = (16.0, 18.0, 19.0)
-PLAN_OFF_S = (29.5, 30.5)
+PLAN_OFF_S = (29.5, 30.5, 31.5)  # 0.4 rad to one side, then to the other
 PLAN_OFF_RAD = 0.4
 WHEEL_GAP_S = (4.5, 4.9)
 #: and the wheel's torque sensor lost for 0.2 s (its states flagged invalid): the torque path
@@ -842,11 +854,10 @@ def _arbiter_extremes(rec: list[Recorded]) -> list[Recorded]:
             assert isinstance(msg, WorkloadEstimate)
             w, e = (90.0, 0.4) if _within(r, o0, o1) else (10.0, 0.6)
             msg = msg.model_copy(update={"w": w, "e": e})
-        elif r.key == "autonomy/plan" and _within(r, *PLAN_OFF_S):
+        elif r.key == "autonomy/plan" and _within(r, PLAN_OFF_S[0], PLAN_OFF_S[2]):
             assert isinstance(msg, AutonomyPlan)
-            msg = msg.model_copy(
-                update={"delta_a_rad": [d + PLAN_OFF_RAD for d in msg.delta_a_rad]}
-            )
+            off = PLAN_OFF_RAD if _within(r, PLAN_OFF_S[0], PLAN_OFF_S[1]) else -PLAN_OFF_RAD
+            msg = msg.model_copy(update={"delta_a_rad": [d + off for d in msg.delta_a_rad]})
         out.append(Recorded(r.key, msg, r.log_time_ns))
     return out
 
@@ -859,7 +870,8 @@ def _arbiter_extremes_check(r: Replayed) -> list[str]:
     take = _outputs_in(r, TAKEOVER_S[0] + 0.5, TAKEOVER_S[1])
     over = _outputs_in(r, OVERLOAD_S[0] + 0.2, OVERLOAD_S[1])
     under = _outputs_in(r, OVERLOAD_S[1] + 0.2, OVERLOAD_S[2])
-    off = _outputs_in(r, *PLAN_OFF_S)
+    off = _outputs_in(r, PLAN_OFF_S[0], PLAN_OFF_S[1])
+    off_other = _outputs_in(r, PLAN_OFF_S[1], PLAN_OFF_S[2])
     gap = _outputs_in(r, WHEEL_GAP_S[0] + 0.3, WHEEL_GAP_S[1])
     return (
         _beta_range(r, "modified")
@@ -879,6 +891,10 @@ def _arbiter_extremes_check(r: Replayed) -> list[str]:
         + _need(
             bool(off) and max(o.tau_a_nm for o in off) == 2.5,
             "a plan 0.4 rad off: tau_a held at its +2.5 Nm limit",
+        )
+        + _need(
+            bool(off_other) and min(o.tau_a_nm for o in off_other) == -2.5,
+            "then 0.4 rad off to the other side: tau_a held at -2.5 Nm",
         )
         + _need(
             bool(gap) and all("wheel-stale" in o.flags for o in gap),
@@ -915,24 +931,25 @@ def _arbiter_supervisor_lost_check(r: Replayed) -> list[str]:
 
 
 #: the preview driver far off its path: the vehicle slow (5 m/s: the 8 m minimum preview) and
-#: its heading 1.5 rad to the left, to the right, then to the left again of the road's (its
-#: pure pursuit asks beyond the 30 deg road-wheel limit each way); the wheel where the driver
-#: wants it the first two times (at the limit: the arm's torque then shows the limit), far from
-#: it the third (the arm's torque at its strength)
-YAW_OFF_S = (10.0, 10.5, 11.0, 11.5)
+#: its heading 1.5 rad to the left, to the right, to the left and to the right again of the
+#: road's (its pure pursuit asks beyond the 30 deg road-wheel limit each way); the wheel where
+#: the driver wants it the first two times (at the limit: the arm's torque then shows the
+#: limit), far from it the last two (the arm's torque at its strength each way)
+YAW_OFF_S = (10.0, 10.5, 11.0, 11.5, 12.0)
 YAW_OFF_RAD = 1.5
 
 
 def _driver_extremes(rec: list[Recorded]) -> list[Recorded]:
-    y0, y1, y2, y3 = YAW_OFF_S
+    y0, y1, y2, y3, y4 = YAW_OFF_S
     st = load_params("steering", SteeringParams)
     at_limit = math.radians(st.road_wheel_limit_deg) * st.steering_ratio
     out = []
     for r in rec:
         msg = r.msg
-        if r.key == "vehicle/state" and _within(r, y0, y3):
+        if r.key == "vehicle/state" and _within(r, y0, y4):
             assert isinstance(msg, VehicleState)
-            off = -YAW_OFF_RAD if _within(r, y1, y2) else YAW_OFF_RAD
+            left = _within(r, y0, y1) or _within(r, y2, y3)
+            off = YAW_OFF_RAD if left else -YAW_OFF_RAD
             msg = msg.model_copy(update={"yaw_rad": msg.yaw_rad + off, "u_mps": 5.0})
         elif r.key == "wheel/state" and _within(r, y0, y2):
             assert isinstance(msg, WheelState)
@@ -944,28 +961,33 @@ def _driver_extremes(rec: list[Recorded]) -> list[Recorded]:
 
 def _driver_extremes_check(r: Replayed) -> list[str]:
     lim = 4.0  # config/driver.yaml preview.torque_max_nm
-    y0, y1, y2, y3 = YAW_OFF_S
+    y0, y1, y2, y3, y4 = YAW_OFF_S
 
     def torques(a: float, b: float) -> list[float]:
         return [p.msg.tau_h_nm for p in r.outputs if p.key == "driver/torque"
                 and a + 0.05 <= p.t_s < b]  # fmt: skip
 
     at_limit = torques(y0, y1) + torques(y1, y2)
-    far = torques(y2, y3)
+    far = torques(y2, y3) + torques(y3, y4)
     return (
         _torque(r, 0.3)
         + _need(
             bool(at_limit) and max(abs(t) for t in at_limit) < 0.01,
             "no torque with the wheel at the limit the driver asks for (each way)",
         )
-        + _need(bool(far) and max(abs(t) for t in far) == lim, "the arm's torque at its strength")
+        + _need(
+            bool(far) and max(far) == lim and min(far) == -lim,
+            "the arm's torque at its strength each way",
+        )
     )
 
 
 #: the vehicle steered off the road and one obstacle on the track: the hand wheel at +0.8 rad
-#: for 0.7 s then -0.8 rad for 0.7 s (a swerve: wheels lift off, the car leaves the road)
+#: for 0.7 s then -0.8 rad for 0.7 s (a swerve: wheels lift off, the car leaves the road); then
+#: no plan from 22 s on (the autonomy gone for good: the safe stop down to a standstill)
 SWERVE_S = (20.0, 20.7, 21.4)
 SWERVE_RAD = 0.8
+NO_PLAN_FROM_S = 22.0
 
 
 def _vehicle_swerve(rec: list[Recorded]) -> list[Recorded]:
@@ -973,6 +995,8 @@ def _vehicle_swerve(rec: list[Recorded]) -> list[Recorded]:
     out = []
     for r in rec:
         msg = r.msg
+        if r.key == "autonomy/plan" and r.log_time_ns >= NO_PLAN_FROM_S * 1e9:
+            continue
         if r.key == "wheel/state" and _within(r, a, c):
             assert isinstance(msg, WheelState)
             ang = SWERVE_RAD if _within(r, a, b) else -SWERVE_RAD
@@ -986,6 +1010,7 @@ def _vehicle_swerve_check(r: Replayed) -> list[str]:
     return (
         _need("liftoff" in events, "wheels lifting off in the swerve")
         + _need("off_road" in events, "off the road")
+        + _need(r.of("vehicle/state")[-1].u_mps < 0.5, "a standstill in the safe stop (no plan)")
         + _need(events.count("obstacle_hit") <= 1, "at most the one obstacle hit")
     )
 
@@ -1202,7 +1227,7 @@ CASES: tuple[Case, ...] = (
         _workload_estimator,
         overrides={"workload": "estimator"},
         delegates=("services.workload.estimator",),
-        edit=_tracker_epoch,
+        edit=_tracker_clock,
     ),
     # the session's pupil baseline step done (TrialConfig.pupil_baseline): the recorded
     # participant's mean pupils over its first 30 s of gaze, what the in-trial fallback measures
@@ -1216,7 +1241,7 @@ CASES: tuple[Case, ...] = (
             "pupil_baseline": PupilBaselineMm(left_mm=4.258, right_mm=4.183, n_samples=773),
         },
         delegates=("services.workload.estimator",),
-        edit=_tracker_epoch,
+        edit=_tracker_clock,
     ),
     Case(
         "workload-known-low",

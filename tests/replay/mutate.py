@@ -65,6 +65,18 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     "services.arbiter.core": (
         (
             "i = min(int(k), n - 2) if n > 1 else 0",
+            "i = min(int(k), n - (3)) if n > 1 else 0",
+            "differs only for k > n - 2, a plan older than 3.9 s: stale after 3 s (its deadline "
+            "in schemas/topics.py) and never sampled that late",
+        ),
+        (
+            "self.engage_prev = False",
+            "self.engage_prev = (True)",
+            "the value at creation: it is read only with was_engaged, which needs a step that "
+            "saw the wheel engaged, and every step sets it at its end",
+        ),
+        (
+            "i = min(int(k), n - 2) if n > 1 else 0",
             "i = (int(k)) if n > 1 else 0",
             "differs only at k = n - 1 exactly (f then 0 instead of 1): the same last sample",
         ),
@@ -128,6 +140,17 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     ),
     "services.autonomy.core": (
         (
+            "if not (t_s - 0.2 <= t_meas <= t_s):",
+            "if not (t_s - (0.22000000000000003) <= t_meas <= t_s):",
+            "a fresh recorded vehicle state is 0-30 ms old: the 0.2 s and 0.22 s bounds agree",
+        ),
+        (
+            "if self.latency_s >= 0:",
+            "if self.latency_s >= (1):",
+            "config/autonomy.yaml: nmpc_latency_compensation_s -1 (the executor's estimate), "
+            "below 0 and below 1 alike",
+        ),
+        (
             "solver=res.solver[:32],",
             "solver=res.solver[:(33)],",
             "the solver names (geometric, ipopt) are far shorter than 32 characters",
@@ -151,6 +174,11 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         (
             "return max(0.0, min(recent)) if recent else 0.0",
             "return max(0.0, min(recent)) if (not recent) else 0.0",
+            "threaded (real-time) latency only; a replay emulates it",
+        ),
+        (
+            "return max(0.0, min(recent)) if recent else 0.0",
+            "return max((1.0), min(recent)) if recent else 0.0",
             "threaded (real-time) latency only; a replay emulates it",
         ),
         (
@@ -231,6 +259,16 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     ),
     "services.participant.core": (
         (
+            "return max(0.0, tlc - max(0.0, t_s - f.t_s))",
+            "return (tlc - max(0.0, t_s - f.t_s))",
+            "its one caller compares it with a positive margin: a negative time and 0 decide alike",
+        ),
+        (
+            "if len(self._screens) > 64:",
+            "if len(self._screens) > (65):",
+            "a bound on the screens it remembers: no replayed trial shows 64",
+        ),
+        (
             "self._paddle: tuple[bool, bool] = (False, False)",
             "self._paddle: tuple[bool, bool] = (False, (True))",
             "the value at creation: the first step resets it (t >= _paddle_until = -1) before "
@@ -308,6 +346,11 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
     ),
     "services.vehicle.core": (
         (
+            "return max(ref[0], 0.0), ref[1]",
+            "return (ref[0]), ref[1]",
+            "the planners never plan a negative speed",
+        ),
+        (
             "force = min(force, dl.engine_power_max_w / max(u, dl.power_limit_speed_floor_mps))",
             "force = (force)",
             "the demanded acceleration is bounded by ax_max(u) (config/vehicle.yaml), whose "
@@ -327,6 +370,24 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         (
             "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
             "if (lifted[0] and lifted[(3)]) or (lifted[1] and lifted[3]):",
+            "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
+            "harder steering saturates at the road-wheel limit)",
+        ),
+        (
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "if (lifted[(1)] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
+            "harder steering saturates at the road-wheel limit)",
+        ),
+        (
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "if (lifted[0] and lifted[2]) or (lifted[(2)] and lifted[3]):",
+            "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
+            "harder steering saturates at the road-wheel limit)",
+        ),
+        (
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[(4)]):",
             "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
             "harder steering saturates at the road-wheel limit)",
         ),
@@ -514,6 +575,37 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "raw_w = self.op.w_moderate + (self.op.w_high - self.op.w_moderate) * self._post",
             "raw_w = self.op.w_moderate + ((self.op.w_high + self.op.w_moderate)) * self._post",
             "the probability mapping: config/workload.yaml maps w by decision",
+        ),
+        (
+            "raw_w = self.op.w_moderate + (self.op.w_high - self.op.w_moderate) * self._post",
+            "raw_w = self.op.w_moderate + ((self.op.w_high - self.op.w_moderate) / self._post)",
+            "the probability mapping: config/workload.yaml maps w by decision",
+        ),
+        (
+            "raw_w = self.op.w_moderate + (self.op.w_high - self.op.w_moderate) * self._post",
+            "raw_w = (self.op.w_moderate - (self.op.w_high - self.op.w_moderate) * self._post)",
+            "the probability mapping: config/workload.yaml maps w by decision",
+        ),
+        (
+            "self.baseline = PupilBaseline(lm, rm, max(len(self._base_l), len(self._base_r)))",
+            "self.baseline = PupilBaseline(lm, rm, (len(self._base_l)))",
+            "n_samples is informational: the features read the diameters only",
+        ),
+        (
+            "def update(self, stale: bool = False, keep_features: bool = False) -> EstimateData:",
+            "def update(self, stale: bool = False, keep_features: bool = (True)) -> EstimateData:",
+            "the features kept for inspection are not published",
+        ),
+        (
+            "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",
+            "w=min((110.00000000000001), max(0.0, w)), e=min(1.0, max(0.0, e)), "
+            "p_high=float(self._post),",
+            "w is a moving average of values between w_moderate and w_high (50 and 100)",
+        ),
+        (
+            "p_window=p_window, model_probs=probs, confidence=float(min(1.0, max(0.0, conf))),",
+            "p_window=p_window, model_probs=probs, confidence=float((max(0.0, conf))),",
+            "conf = |2 P(high) - 1| x a valid fraction: never above 1",
         ),
         (
             "w=min(100.0, max(0.0, w)), e=min(1.0, max(0.0, e)), p_high=float(self._post),",

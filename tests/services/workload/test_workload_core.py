@@ -169,3 +169,35 @@ def _logit(p: float) -> float:
     import math
 
     return math.log(p / (1.0 - p))
+
+
+def test_a_tracker_restart_during_the_in_trial_baseline_does_not_stall_it(setup):
+    """The tracker restarts 10 s into the trial, its clock starting again 1000 s earlier: the
+    in-trial pupil baseline (30 s of tracker time) and the window go on on the new timeline, so
+    the estimate is live about 30 s in, as without the restart (the elapsed times used to be
+    reckoned across the two timelines, and it calibrated for the rest of the trial)."""
+    from dataclasses import replace
+
+    params, layout, bundle, sess = setup
+    first_ok = {}
+    for name, back in (("steady", 0.0), ("restarted", 1000.0)):
+        core = WorkloadCore(TrialConfig(workload="estimator"), bundle, None, params, layout)
+        inp = Inputs(core.inputs, core.deadlines)
+        t0 = sess.samples[0].t_device_s
+        samples = [s for s in sess.samples if s.t_device_s < t0 + 45.0]
+        shifted = [replace(s, t_device_s=s.t_device_s - (back if s.t_device_s >= t0 + 10.0
+                                                          else 0.0)) for s in samples]  # fmt: skip
+        out = []
+        k = 0
+        for tick in range(450):
+            t = t0 + 0.1 * tick
+            while k < len(samples) and samples[k].t_device_s <= t + 1e-9:
+                inp.deliver(GAZE, GazeSample.from_data(shifted[k], "simulated"),
+                            samples[k].t_device_s)  # fmt: skip
+                k += 1
+            ((_, msg),) = core.step(t, inp)
+            inp.clear_queues()
+            out.append((t - t0, msg.state))
+        first_ok[name] = next((t for t, st in out if st == "ok"), None)
+    assert first_ok["steady"] is not None and first_ok["restarted"] is not None, first_ok
+    assert abs(first_ok["restarted"] - first_ok["steady"]) < 1.0, first_ok
