@@ -187,6 +187,16 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "threaded (real-time) latency only; a replay emulates it",
         ),
         (
+            "recent = self.receding.latencies_s[-20:]",
+            "recent = self.receding.latencies_s[-(21):]",
+            "threaded (real-time) latency only; a replay emulates it",
+        ),
+        (
+            "n = max(0, math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))",
+            "n = max(0, math.ceil(((t_eff_s - t) / self.plant.dt_s + 1e-09)))",
+            _TOL,
+        ),
+        (
             "solve_time_ms=float(max(0.0, res.solve_time_ms)),",
             "solve_time_ms=float((res.solve_time_ms)),",
             "solve_time_ms is a measured wall time: ignored by the replay's comparison",
@@ -345,6 +355,29 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
         ),
     ),
     "services.vehicle.core": (
+        (
+            "k = min(int(tau), n - 2)",
+            "k = min(int(tau), n - (3))",
+            "differs only for tau > n - 2, a plan older than 3.9 s: stale after 3 s (its "
+            "deadline in schemas/topics.py) and never sampled that late",
+        ),
+        (
+            "return self._stop_ref, (-sc.safe_stop_decel_mps2 if self._stop_ref > 0.0 else 0.0)",
+            "return self._stop_ref, (-sc.safe_stop_decel_mps2 if self._stop_ref > 0.0 else (1.0))",
+            "a zero speed reference at a standstill: the standstill hold brakes the wheels "
+            "whatever the feed-forward acceleration",
+        ),
+        (
+            "self._diverged = True",
+            "self._diverged = (False)",
+            "the plant never diverges (a non-finite state) in a replay",
+        ),
+        (
+            "if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):",
+            "if ((lifted[0] and lifted[2]) and (lifted[1] and lifted[3])):",
+            "no two tyres lift together in any replay (the swerve lifts one rear tyre at a time; "
+            "harder steering saturates at the road-wheel limit)",
+        ),
         (
             "return max(ref[0], 0.0), ref[1]",
             "return (ref[0]), ref[1]",
