@@ -123,7 +123,9 @@ class Hosts:
     def start(self, host: str, argv: list[str], log: str, time_ns: bool = False, **kw):
         pre = ["ip", "netns", "exec", self.ns[host]]
         if time_ns:
-            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--fork"]
+            # --kill-child: the host's process ends with unshare (a SIGTERM to the wrapper
+            # would otherwise leave its forked child running after the test)
+            pre += ["unshare", "--time", "--monotonic", str(OFFSET_S), "--kill-child=SIGTERM"]
         env = {**os.environ, "MASC_HOST": host, "MASC_ROLES": host, "PYTHONPATH": str(REPO_ROOT)}
         fh = open(self.tmp / log, "w")  # noqa: SIM115 - the process's log
         p = subprocess.Popen([*pre, sys.executable, *argv], cwd=REPO_ROOT, env=env, stdout=fh,
