@@ -74,15 +74,18 @@ def test_hub_fans_out_20_hz_traces_of_the_bus(router):
     assert 50 <= len(traces) <= 63, len(traces)
     gaps = [b["_t"] - a["_t"] for a, b in itertools.pairwise(traces)]
     assert min(gaps) > 0.035, min(gaps)
-    # the very first samples may come before the first arbiter output has arrived (a loaded
-    # machine): from then on every sample carries the newest of both
-    without = [i for i, tr in enumerate(traces) if "arbiter/output" not in tr["src"]]
-    assert without == list(range(len(without))) and len(without) <= 2, without
+    # the very first samples may come before the first message of one of the two publishers has
+    # arrived (a loaded machine; the two are sent back to back, either may arrive first): from
+    # then on every sample carries the newest of both
+    for key in ("vehicle/state", "arbiter/output"):
+        without = [i for i, tr in enumerate(traces) if key not in tr["src"]]
+        assert without == list(range(len(without))) and len(without) <= 2, (key, without)
     for tr in traces:
-        vs = sent[("vehicle", tr["src"]["vehicle/state"]["seq"])]
-        assert tr["x_m"] == pytest.approx(vs.x_m, abs=1e-3)
-        assert tr["speed_mps"] == pytest.approx(vs.u_mps, abs=1e-3)
-        assert tr["trial"] == "live-1"
+        if "vehicle/state" in tr["src"]:  # the vehicle's state names the trial
+            assert tr["trial"] == "live-1"
+            vs = sent[("vehicle", tr["src"]["vehicle/state"]["seq"])]
+            assert tr["x_m"] == pytest.approx(vs.x_m, abs=1e-3)
+            assert tr["speed_mps"] == pytest.approx(vs.u_mps, abs=1e-3)
         if "arbiter/output" in tr["src"]:
             ao = sent[("arbiter", tr["src"]["arbiter/output"]["seq"])]
             assert tr["beta"] == pytest.approx(ao.beta, abs=1e-4)
