@@ -94,6 +94,10 @@ class BusArgs:
         return out
 
 
+#: a client's connection retries: first after 100 ms, growing by a quarter, at least 4 a second
+CONNECT_RETRY = {"period_init_ms": 100, "period_max_ms": 250, "period_increase_factor": 1.25}
+
+
 def zenoh_config(args: BusArgs) -> zenoh.Config:
     """Build a Zenoh config: explicit endpoints, multicast scouting off, clients that wait for
     their router instead of failing at start (reliability guide: default clients exit at once)."""
@@ -107,6 +111,10 @@ def zenoh_config(args: BusArgs) -> zenoh.Config:
     if args.mode != "router":
         conf.insert_json5("connect/timeout_ms", "-1")
         conf.insert_json5("connect/exit_on_failure", "false")
+        # retry soon: a process started with its router (the launcher starts them together)
+        # is on the bus within 0.25 s of the router's listening, not after Zenoh's default
+        # 1 s, 2 s, 4 s back-off; a restarted router is found again within 0.25 s
+        conf.insert_json5("connect/retry", json.dumps(CONNECT_RETRY))
     if args.listen:
         conf.insert_json5("listen/endpoints", json.dumps(args.listen))
     if args.pki:

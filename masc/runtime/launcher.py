@@ -24,6 +24,8 @@ from masc.runtime.processes import ProcessEntry, Profile, load_profile
 from schemas import ProcessInfo, TrialConfig
 
 STOP_GRACE_S = 3.0
+#: how long the launcher waits for its router to listen before it starts the other processes
+ROUTER_START_S = 5.0
 #: no heartbeat of any process of this host for this long: the bus is silent, not a process hung
 BUS_SILENT_S = 0.5
 _PR_SET_PDEATHSIG = 1
@@ -226,7 +228,10 @@ class Launcher:
             if self.pki:
                 argv += ["--pki", self.pki]
             self.router = Proc("router", argv, self.logs / "router.log")
+            log = self.router.log_path
+            before = log.stat().st_size if log.exists() else 0  # the log is appended to
             self._spawn(self.router)
+            self._await_router(before, ROUTER_START_S)
         policy = self.profile.restart
         for e in self.entries:
             o = self.profile.override(e.name)
@@ -241,6 +246,23 @@ class Launcher:
             )
         for p in self.procs:
             self._spawn(p)
+
+    def _await_router(self, offset: int, timeout_s: float) -> bool:
+        """Wait (at most `timeout_s`) until the router says it listens: the processes started
+        after it then find it at their first try instead of competing with it for the CPU
+        while it starts and retrying. False if it did not say so in time (they retry on)."""
+        assert self.router is not None and self.router.popen is not None
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end and self.router.popen.poll() is None:
+            try:
+                with open(self.router.log_path, "rb") as fh:
+                    fh.seek(offset)
+                    if b"router listening" in fh.read():
+                        return True
+            except OSError:
+                pass
+            time.sleep(0.01)
+        return False
 
     def _spawn(self, p: Proc) -> None:
         env = dict(os.environ)
