@@ -40,22 +40,32 @@ setup: $(STAMP) $(MODEL) $(WEB_STAMP) $(PAGES_STAMP)
 $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install -q --disable-pip-version-check uv==0.13.15
-	$(UV) pip install --python $(PY) -q -r requirements.lock
+	$(UV) pip install --python $(PY) -q --compile-bytecode -r requirements.lock
 	$(UV) pip install --python $(PY) -q --no-deps -e .
 	$(reinstall-casadi-last)
 	$(PY) -m services.autonomy.selfcheck
 	touch $@
 
+# Bytecode ahead of time. Every service is its own process, and a real-time trial starts about a
+# dozen at once: where PYTHONDONTWRITEBYTECODE is set (as on these machines) or the tree is
+# read-only, each of them compiled every module it imports (numba's alone take 0.8 s) on every
+# start, about 3 s more for each trial on 2 cores. The installed packages are compiled at install
+# (--compile-bytecode), the project's own folders before the tests and the demo (a changed file
+# is compiled again: Python checks each source's time stamp).
+define compile-project
+	$(PY) -m compileall -q -j 0 masc services schemas world analysis tests >/dev/null
+endef
+
 define reinstall-casadi-last
 	@test -n "$(CASADI_PIN)" || { echo "requirements.lock pins no casadi==VERSION" >&2; exit 1; }
-	$(UV) pip install --python $(PY) -q --reinstall --no-deps $(CASADI_PIN)
+	$(UV) pip install --python $(PY) -q --compile-bytecode --reinstall --no-deps $(CASADI_PIN)
 endef
 
 # Repair an existing .venv in place (the fix the self-check and `masc doctor` name): acados'
 # files first, casadi's last, then the self-check.
 repair:
 	@test -x $(UV) || { echo "no $(VENV) yet: run make setup" >&2; exit 1; }
-	$(if $(ACADOS_PIN),$(UV) pip install --python $(PY) -q --reinstall --no-deps $(ACADOS_PIN))
+	$(if $(ACADOS_PIN),$(UV) pip install --python $(PY) -q --compile-bytecode --reinstall --no-deps $(ACADOS_PIN))
 	$(reinstall-casadi-last)
 	$(PY) -m services.autonomy.selfcheck
 
@@ -91,6 +101,7 @@ browser-deps:
 	fi
 
 demo: setup
+	$(compile-project)
 	$(VENV)/bin/masc demo
 
 lint: setup
@@ -108,6 +119,7 @@ typecheck: setup
 # Every test, with line coverage of what runs in the test process (pyproject.toml
 # [tool.coverage]); then the floors of the cores and the envelope (docs/testing.md).
 pytest: setup browser-deps
+	$(compile-project)
 	$(PY) -m pytest -q --cov --cov-report=
 	$(PY) tests/check_coverage.py
 
