@@ -1,8 +1,8 @@
 """Probes of test_lab_hosts.py, run inside the test's namespaces.
 
-`runner PROFILE SECONDS OUT`: the experimenter host's runner: one real-time attempt (a person's
-trial with the live workload estimate) through `RealtimeExecutor` on the lab profile; prints the
-result as JSON.
+`runner ENDPOINT PROFILE SECONDS OUT BASELINE`: the experimenter host's runner: one real-time
+attempt (a person's trial with the live workload estimate, the session's pupil baseline from the
+JSON file BASELINE) through `RealtimeExecutor` on the lab profile; prints the result as JSON.
 
 `marker ENDPOINT OUT`: on the sim host: for each attempt started, publishes `sync/marker` at
 known trial times (its own clock: the time base), appending (label, t_mono_ns) to OUT.
@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from masc.runtime.bus import Bus, BusArgs, open_session
-from schemas import AttemptInfo, SyncMarker, TrialConfig, TrialControl, unstamped
+from schemas import AttemptInfo, PupilBaselineMm, SyncMarker, TrialConfig, TrialControl, unstamped
 
 MARKER_TIMES_S = (7.0, 9.5, 12.0, 14.5, 17.0, 19.5, 22.0, 24.5)
 
@@ -36,13 +36,18 @@ def _args(endpoint: str, pki: str | None) -> BusArgs:
     return BusArgs(connect=[endpoint], pki=pki, tls_identity="runner" if pki else None)
 
 
-def runner(endpoint: str, profile: str, seconds: float, out: str, pki: str | None = None) -> None:
+def runner(
+    endpoint: str, profile: str, seconds: float, out: str, baseline: str, pki: str | None = None
+) -> None:
     from masc.lab.processes import PROCESSES
     from masc.lab.realtime import RealtimeExecutor
     from masc.runtime.processes import load_profile
 
+    # the session's baseline step done: the estimate is live after its first window (4 s), not
+    # after the in-trial baseline (30 s)
+    base = PupilBaselineMm.model_validate_json(Path(baseline).read_text())
     cfg = TrialConfig(trial_id="lab1", driver="human", workload="estimator", max_time_s=seconds,
-                      consolidation="adaptive")  # fmt: skip
+                      consolidation="adaptive", pupil_baseline=base)  # fmt: skip
     with open_session(_args(endpoint, pki)) as s:
         bus = Bus(s, "runner", cfg.trial_id)
         ex = RealtimeExecutor(bus, load_profile(profile), PROCESSES, Path(out), start_on="auto",
@@ -136,7 +141,7 @@ def clocks(endpoint: str, seconds: float) -> None:
 if __name__ == "__main__":
     what, *args = sys.argv[1:]
     if what == "runner":
-        runner(args[0], args[1], float(args[2]), args[3], *args[4:5])
+        runner(args[0], args[1], float(args[2]), args[3], args[4], *args[5:6])
     elif what == "marker":
         marker(args[0], args[1], *args[2:3])
     elif what == "intrude":

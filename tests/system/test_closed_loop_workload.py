@@ -4,18 +4,31 @@ before the estimate is `ok` both use their fallbacks."""
 
 import pytest
 
+from masc.lab.pupil import baseline_of, simulated_step
 from masc.lab.trial import run_realtime
 from masc.runtime.mcaplog import read_log
-from schemas import TrialConfig
+from schemas import PupilBaselineMm, TrialConfig
 from services.autonomy.speed_limit import SpeedLimiter
+from services.participant.params import Individual, load_participant_params
 
 pytestmark = [pytest.mark.bus, pytest.mark.slow]
 
 
+def _baseline(participant_seed: int) -> PupilBaselineMm:
+    """The session's pupil baseline step of the simulated participant (its own eyes)."""
+    eyes = Individual.draw(load_participant_params(), "default", participant_seed).eyes
+    step, ok = simulated_step(eyes, 1, 2, 30.0, 30.0)
+    base = baseline_of(step)
+    assert ok and base is not None, step
+    return base
+
+
 def test_modified_and_adaptive_speed_on_live_estimate(tmp_path):
-    cfg = TrialConfig(trial_id="wl", track="gen:5:700", driver="model", autonomy="geometric",
+    # the session's baseline step done: the estimate is live after its first window (4 s)
+    cfg = TrialConfig(trial_id="wl", track="gen:5:400", driver="model", autonomy="geometric",
                       workload="estimator", consolidation="modified", speed="adaptive",
-                      urgency="high", obstacles=False, max_time_s=90.0)  # fmt: skip
+                      urgency="high", obstacles=False, max_time_s=60.0,
+                      pupil_baseline=_baseline(0))  # fmt: skip
     run_realtime(cfg, tmp_path)
     log = list(read_log(tmp_path / "trial.mcap"))
     est = [m for k, m, _ in log if k == "workload/estimate"]
@@ -26,6 +39,7 @@ def test_modified_and_adaptive_speed_on_live_estimate(tmp_path):
     states = {e.state for e in est}
     assert "calibrating" in states and "ok" in states
     ok_from = min(e.header.t_sim_s for e in est if e.state == "ok")
+    assert ok_from < 10.0, "live from the session's baseline, not after a 30 s in-trial one"
     # fallbacks while the estimate is not ok
     early = [a for a in arb if a.header.t_sim_s < ok_from - 0.5]
     assert early and all(a.beta == 1.0 and "workload-unknown" in a.flags for a in early)

@@ -36,7 +36,7 @@ OFFSET_S = 3 * 3600  # the eye host's monotonic clock, ahead of the sim host's
 PORT, RELAY_PORT = 7447, 7448  # inside the test's own namespaces
 SIM_EYE, EYE = "10.231.78.1", "10.231.78.2"
 SIM_EXP, EXP = "10.231.78.5", "10.231.78.6"
-TRIAL_S = 95.0
+TRIAL_S = 75.0
 HERE = Path(__file__).parent
 
 
@@ -85,14 +85,24 @@ def lab():
         subprocess.run(["ip", "netns", "del", n], capture_output=True)
 
 
-def gaze_file(path: Path) -> None:
-    """A recorded gaze stream for the eye host's tracker: 120 s of the eye model at 30 Hz."""
+def gaze_file(path: Path) -> Path:
+    """A recorded gaze stream for the eye host's tracker: 120 s of the eye model at 30 Hz; and
+    the participant's pupil baseline (the session's step: two 30 s recordings of the same eyes
+    on the road), written next to it. Returns the baseline's file."""
+    from masc.lab.pupil import baseline_of, simulated_step
     from services.participant.eyes import EyeModel, EyeParams, load_eye_population
     from world.gaze import write_gaze_csv
 
-    m = EyeModel(EyeParams.draw(load_eye_population(), 5), seed=5)
+    eyes = EyeParams.draw(load_eye_population(), 5)
+    m = EyeModel(eyes, seed=5)
     write_gaze_csv(path, [m.sample(k / 30, "surveillance" if k % 150 < 40 else "driving", 0.5)
                           for k in range(3600)])  # fmt: skip
+    step, ok = simulated_step(eyes, 6, 2, 30.0, 30.0)
+    base = baseline_of(step)
+    assert ok and base is not None, step
+    out = path.with_name("pupil_baseline.json")
+    out.write_text(base.model_dump_json())
+    return out
 
 
 def profile(tmp: Path, gaze: Path) -> Path:
@@ -147,7 +157,7 @@ class Hosts:
 def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
     ns, dev = lab
     gaze = tmp_path / "gaze.csv"
-    gaze_file(gaze)
+    baseline = gaze_file(gaze)
     prof = profile(tmp_path, gaze)
     data = tmp_path / "data"
     ctl = tmp_path / "relay.json"
@@ -178,7 +188,7 @@ def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
                       str(markers)], "marker.log")  # fmt: skip
         runner = start("experimenter", [str(HERE / "lab_probe.py"), "runner",
                                         f"tcp/{SIM_EXP}:{PORT}", str(prof), str(TRIAL_S),
-                                        str(data)], "runner.log")  # fmt: skip
+                                        str(data), str(baseline)], "runner.log")  # fmt: skip
         # the trial's clock, read off the first marker (published at trial time 7.0 s)
         end = time.monotonic() + 150
         while time.monotonic() < end and not (markers.exists() and markers.read_text()):
@@ -197,23 +207,24 @@ def test_three_hosts_time_base_markers_and_link_faults(lab, tmp_path):
 
         eye_dev = dev["eye"][1]
         faults = {}
-        # the estimate is valid once the in-trial pupil baseline (30 s) and a window are in
-        at(40.0)
+        # the estimate is valid after its first window (the session's pupil baseline is in the
+        # trial's configuration); the link is cut after the last marker
+        at(28.0)
         faults["cut"] = time.monotonic() - t_start
         sh("ip", "-n", ns["eye"], "link", "set", eye_dev, "down")
-        at(43.0)
+        at(31.0)
         faults["restore"] = time.monotonic() - t_start
         sh("ip", "-n", ns["eye"], "link", "set", eye_dev, "up")
-        at(63.0)
+        at(43.0)
         faults["stall"] = time.monotonic() - t_start
         relay(stall=True)
-        at(65.0)
+        at(45.0)
         faults["unstall"] = time.monotonic() - t_start
         relay(stall=False)
-        at(75.0)
+        at(55.0)
         faults["delay"] = time.monotonic() - t_start
         relay(delay_ms=20.0)
-        at(82.0)
+        at(62.0)
         faults["undelay"] = time.monotonic() - t_start
         relay(delay_ms=0.0, drop=1)  # and every connection of the eye host reset
         runner.communicate(timeout=TRIAL_S + 60)
@@ -268,6 +279,8 @@ def check_log(log: Path, faults: dict[str, float]) -> None:
     est = [(trial_t(lt), m) for k, m, lt in msgs if k == "workload/estimate"]
     assert est and {m.source for _, m in est} == {"estimator"}
     assert any(m.state in ("ok", "degraded") for _, m in est), "the estimator ran on live gaze"
+    # from the session's pupil baseline: valid before the first fault (no 30 s in-trial one)
+    assert [t for t, m in est if m.state == "ok" and t < faults["cut"]], "live before the cut"
     arb = [(trial_t(lt), m) for k, m, lt in msgs if k == "arbiter/output"]
     stale = 1.0  # the workload estimate's deadline (topic table)
     measured: dict[str, dict[str, float]] = {}
@@ -292,7 +305,7 @@ def check_log(log: Path, faults: dict[str, float]) -> None:
                       "marker_delivery_sim_ms": delivery_ms, "faults": measured}))  # fmt: skip
 
 
-PKI_TRIAL_S = 50.0
+PKI_TRIAL_S = 32.0
 
 
 def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
@@ -306,7 +319,7 @@ def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
 
     ns, _ = lab
     gaze = tmp_path / "gaze.csv"
-    gaze_file(gaze)
+    baseline = gaze_file(gaze)
     prof = profile(tmp_path, gaze)
     data = tmp_path / "data"
     pki = tmp_path / "pki"
@@ -326,7 +339,8 @@ def test_three_hosts_under_mutual_tls_and_access_control(lab, tmp_path):
               "exp.log")  # fmt: skip
         runner = start("experimenter", [str(HERE / "lab_probe.py"), "runner",
                                         f"tls/{SIM_EXP}:{PORT}", str(prof), str(PKI_TRIAL_S),
-                                        str(data), str(pki)], "runner.log")  # fmt: skip
+                                        str(data), str(baseline), str(pki)],
+                       "runner.log")  # fmt: skip
         # the attempt under way (its log growing), then the eye host's intrusion
         end = time.monotonic() + 150
         while time.monotonic() < end and not list(data.rglob("trial.mcap*")):
