@@ -39,7 +39,7 @@ def test_a_hung_service_is_found_within_a_second(tmp_path, name):
         seen["hangs"] = p.hangs
 
     cfg = TrialConfig(trial_id=f"hung-{name.replace('_', '-')}", driver="preview",
-                      autonomy="geometric", max_time_s=18.0)  # fmt: skip
+                      autonomy="geometric", max_time_s=14.0)  # fmt: skip
     res = run_realtime(cfg, tmp_path, on_tick=fault)
     assert "hung" in seen, f"{name} was not found hung"
     found = seen["hung"] - seen["stopped"]

@@ -46,7 +46,7 @@ STUDY = {
     "name": "live",
     "title": "Live view: two short trials",
     "participants": 2,
-    "base": {"autonomy": "geometric", "workload": "known:50", "max_time_s": 60.0,
+    "base": {"autonomy": "geometric", "workload": "known:50", "max_time_s": 25.0,
              "obstacle_count": 3, "speed": "adaptive", "urgency": "low"},
     "factors": [{"name": "consolidation", "levels": [
         {"id": "none", "set": {"consolidation": "none"}},
