@@ -1030,6 +1030,18 @@ def _participant_frozen(r: Replayed) -> list[str]:
     )
 
 
+def _arbiter_case(name: str, check: Callable[[Replayed], list[str]], **kw: Any) -> Case:
+    """A case of the arbiter's core (its consolidation module mutated with it)."""
+    return Case(name, "arbiter", "services.arbiter.core", check,
+                delegates=("services.arbiter.consolidation",), **kw)  # fmt: skip
+
+
+def _gateway_case(name: str, check: Callable[[Replayed], list[str]], **kw: Any) -> Case:
+    """A case of the wheel gateway's core (its torque envelope mutated with it)."""
+    return Case(name, "wheel_gateway", "services.wheel_gateway.core", check,
+                delegates=("services.wheel_gateway.envelope",), **kw)  # fmt: skip
+
+
 CASES: tuple[Case, ...] = (
     Case("vehicle", "vehicle", "services.vehicle.core", _vehicle),
     Case(
@@ -1040,93 +1052,49 @@ CASES: tuple[Case, ...] = (
         overrides={"obstacle_count": 1},
         edit=_vehicle_swerve,
     ),
-    Case(
-        "wheel_gateway",
-        "wheel_gateway",
-        "services.wheel_gateway.core",
-        _wheel_gateway,
-        delegates=("services.wheel_gateway.envelope",),
-    ),
+    _gateway_case("wheel_gateway", _wheel_gateway),
     # faults the recorded trial had not: the emergency stop, the gateway's own process frozen (a
     # late frame, a lapse of the device's output), a faulty arbiter's commands beyond the limit,
     # the participant overpowering the motor
-    Case(
+    _gateway_case(
         "wheel_gateway-faults",
-        "wheel_gateway",
-        "services.wheel_gateway.core",
         _gateway_faults_check,
-        delegates=("services.wheel_gateway.envelope",),
         edit=_gateway_faults,
         frozen=GATEWAY_FROZEN_S,
     ),
     # the supervisor's heartbeat stops: torque to zero, then the process ends
-    Case(
-        "wheel_gateway-supervisor-lost",
-        "wheel_gateway",
-        "services.wheel_gateway.core",
-        _supervisor_lost_check,
-        delegates=("services.wheel_gateway.envelope",),
-        edit=_supervisor_lost,
-    ),
-    Case(
-        "arbiter",
-        "arbiter",
-        "services.arbiter.core",
-        _arbiter,
-        delegates=("services.arbiter.consolidation",),
-    ),
-    Case(
+    _gateway_case("wheel_gateway-supervisor-lost", _supervisor_lost_check, edit=_supervisor_lost),
+    _arbiter_case("arbiter", _arbiter),
+    _arbiter_case(
         "arbiter-extremes",
-        "arbiter",
-        "services.arbiter.core",
         _arbiter_extremes_check,
         overrides={"consolidation": "modified"},
-        delegates=("services.arbiter.consolidation",),
         edit=_arbiter_extremes,
     ),
-    Case(
-        "arbiter-late-start",
-        "arbiter",
-        "services.arbiter.core",
-        _arbiter_late_start,
-        delegates=("services.arbiter.consolidation",),
-        frozen=LATE_START_S,
-    ),
+    _arbiter_case("arbiter-late-start", _arbiter_late_start, frozen=LATE_START_S),
     # the supervisor's heartbeat stops: no engagement, no torque, the process ends
-    Case(
+    _arbiter_case(
         "arbiter-supervisor-lost",
-        "arbiter",
-        "services.arbiter.core",
         _arbiter_supervisor_lost_check,
-        delegates=("services.arbiter.consolidation",),
         edit=_supervisor_lost,
     ),
     # the other consolidation modes on the same inputs (the trial ran adaptive)
     # Eq. 3.4 needs the eyes: its workload is the live estimator's, replayed on the recorded gaze
-    Case(
+    _arbiter_case(
         "arbiter-modified",
-        "arbiter",
-        "services.arbiter.core",
         _modified,
         overrides={"consolidation": "modified"},
-        delegates=("services.arbiter.consolidation",),
         upstream={"workload/estimate": "workload-estimator"},
     ),
-    Case(
+    _arbiter_case(
         "arbiter-torque-adaptive",
-        "arbiter",
-        "services.arbiter.core",
         lambda r: _beta_range(r, "torque-adaptive"),
         overrides={"consolidation": "torque-adaptive"},
-        delegates=("services.arbiter.consolidation",),
     ),
-    Case(
+    _arbiter_case(
         "arbiter-none",
-        "arbiter",
-        "services.arbiter.core",
         lambda r: _beta_range(r, "none"),
         overrides={"consolidation": "none"},
-        delegates=("services.arbiter.consolidation",),
     ),
     Case(
         "autonomy-geometric",
