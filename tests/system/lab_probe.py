@@ -84,7 +84,7 @@ def marker(endpoint: str, out: str, pki: str | None = None) -> None:
 
 
 def intrude(endpoint: str, pki: str, seconds: float) -> None:
-    import subprocess
+    from netprobe import refused
 
     from schemas import Header, WheelCommand
     from schemas.codec import encode
@@ -106,22 +106,8 @@ def intrude(endpoint: str, pki: str, seconds: float) -> None:
             time.sleep(0.05)
         out["puts"] = n
     # a client with the lab's CA but no certificate of its own: the router refuses it
-    conf = {"mode": "client", "scouting": {"multicast": {"enabled": False}},
-            "connect": {"endpoints": [endpoint], "timeout_ms": -1, "exit_on_failure": False},
-            "transport": {"link": {"tls": {"root_ca_certificate": f"{pki}/ca.pem"}}}}  # fmt: skip
-    code = (
-        "import sys, zenoh\n"
-        "s = zenoh.open(zenoh.Config.from_json5(sys.argv[1]))\n"
-        "print('connected' if list(s.info.routers_zid()) else 'alone', flush=True)\n"
-    )
-    p = subprocess.Popen([sys.executable, "-c", code, json.dumps(conf)], stdout=subprocess.PIPE,
-                         stderr=subprocess.DEVNULL, text=True)  # fmt: skip
-    try:
-        got, _ = p.communicate(timeout=5.0)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        got, _ = p.communicate()
-    out["no_certificate_connected"] = "connected" in got
+    ca_only = {"root_ca_certificate": f"{pki}/ca.pem"}
+    out["no_certificate_connected"] = not refused(endpoint, ca_only, within_s=5.0)
     print(json.dumps(out), flush=True)
 
 

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import pytest
 import zenoh
+from netprobe import refused
 
 from masc.lab.certs import make_lab_pki
 from masc.lab.trial import run_realtime
@@ -52,27 +53,6 @@ def _session(lab, identity: str, pki: Path | None = None) -> zenoh.Session:
                                 tls_identity=identity))  # fmt: skip
 
 
-def _refused(lab, tls: dict, within_s: float = 4.0) -> bool:
-    """A client with this TLS configuration, in a process of its own (a client that cannot
-    reach its router waits in zenoh.open, retrying): True if it never got connected."""
-    conf = {"mode": "client", "scouting": {"multicast": {"enabled": False}},
-            "connect": {"endpoints": [lab["ep"]], "timeout_ms": -1, "exit_on_failure": False},
-            "transport": {"link": {"tls": tls}}}  # fmt: skip
-    code = (
-        "import json, sys, zenoh\n"
-        "s = zenoh.open(zenoh.Config.from_json5(sys.argv[1]))\n"
-        "print('connected' if list(s.info.routers_zid()) else 'alone', flush=True)\n"
-    )
-    p = subprocess.Popen([sys.executable, "-c", code, json.dumps(conf)], stdout=subprocess.PIPE,
-                         stderr=subprocess.DEVNULL, text=True)  # fmt: skip
-    try:
-        out, _ = p.communicate(timeout=within_s)
-    except subprocess.TimeoutExpired:
-        p.kill()
-        out, _ = p.communicate()
-    return "connected" not in out
-
-
 def _connected(s: zenoh.Session, within_s: float) -> bool:
     end = time.monotonic() + within_s
     while time.monotonic() < end:
@@ -89,12 +69,12 @@ def test_a_lab_certificate_connects(lab):
 
 def test_no_certificate_or_another_labs_is_refused(lab):
     ours = client_config(lab["pki"], "arbiter")["transport"]["link"]["tls"]
-    assert not _refused(lab, ours), "the check itself: a lab certificate connects"
+    assert not refused(lab["ep"], ours), "the check itself: a lab certificate connects"
     ca_only = {"root_ca_certificate": str(lab["pki"] / "ca.pem")}
-    assert _refused(lab, ca_only), "a client without a certificate was let in"
+    assert refused(lab["ep"], ca_only), "a client without a certificate was let in"
     other = client_config(lab["root"] / "other", "arbiter")["transport"]["link"]["tls"]
     other = {**other, "root_ca_certificate": str(lab["pki"] / "ca.pem")}  # trusts our router
-    assert _refused(lab, other), "a certificate of another CA was let in"
+    assert refused(lab["ep"], other), "a certificate of another CA was let in"
 
 
 def test_the_eye_host_cannot_command_the_wheel(lab):
