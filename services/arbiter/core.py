@@ -183,7 +183,7 @@ class ArbiterCore(Core):
         tau_ff = beta * tau_a
         if not math.isfinite(tau_ff):
             tau_ff, tau_a, flags = 0.0, 0.0, [*flags, "non-finite"]
-        engage = self._engagement(t_s, inp, wheel, wheel_ok, flags)
+        engage = self._engagement(t_s, inp, wheel, flags)
         valid = engage and not fell_back
         cmd = WheelCommand(header=unstamped(valid=engage), tau_ff_nm=float(tau_ff), engage=engage)
         out = ArbiterOutput(
@@ -211,7 +211,6 @@ class ArbiterCore(Core):
         t_s: float,
         inp: Inputs,
         wheel: WheelState | object | None,
-        wheel_ok: bool,
         flags: list[str],
     ) -> bool:
         """Whether to ask the wheel gateway to engage the motor.
