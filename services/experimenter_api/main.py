@@ -104,12 +104,15 @@ class Runtime:
             self.bus, self.profile, PROCESSES, self.settings.data, ready_timeout_s=60.0
         )
 
-    def measure_wheel(self, seconds: float = 4.0) -> tuple[dict[str, Any], bool]:
+    def measure_wheel(
+        self, seconds: float = 4.0, progress: Callable[[dict[str, Any]], None] | None = None
+    ) -> tuple[dict[str, Any], bool]:
         """The wheel set-up check from the wheel gateway's readings between trials, hands off the
         wheel: the torque sensor's zero offset (mean) and drift (mean of the second half of the
         window minus the first: a sensor that holds still changes by less than 0.02 Nm), the
         wheel centred (within 2 deg), the configured range and autocentre off
-        (config/steering.yaml, config/wheel_gateway.yaml)."""
+        (config/steering.yaml, config/wheel_gateway.yaml). `progress` hears the elapsed time
+        and the readings so far, about 4 times a second."""
         import numpy as np
 
         from masc.runtime.config import raw_config
@@ -118,10 +121,15 @@ class Runtime:
         if self.bus is None:
             raise RuntimeError("no bus: the service runs without a deployment")
         inbox = self.bus.inbox(("wheel/state",), any_trial=True)
-        t_end = time.monotonic() + seconds
+        t0 = time.monotonic()
+        next_report = t0
         got: list[tuple[float, WheelState]] = []
-        while time.monotonic() < t_end:
+        while (now := time.monotonic()) < t0 + seconds:
             got += [(r.t_recv_mono_ns / 1e9, r.msg) for r in inbox.poll()]  # type: ignore[misc]
+            if progress is not None and now >= next_report:
+                next_report = now + 0.25
+                progress({"elapsed_s": round(now - t0, 1), "seconds": seconds,
+                          "readings": len(got)})  # fmt: skip
             time.sleep(0.02)
         inbox.undeclare()
         if len(got) < 10:

@@ -101,13 +101,15 @@ def setup(
             raise Invalid(f"only the wheel and the pupil baseline are measured here, not {step!r}")
         if runtime is None or runtime.bus is None:
             raise Invalid(f"no deployment to measure the {step.replace('_', ' ')} on")
+        # measured in the session's worker (the wheel 4 s, the pupil baseline a minute or
+        # more), its progress in the state; the result is journaled when it ends
         if step == "pupil_baseline":
-            # a minute or more: measured in the session's worker, its progress in the state
             detail = sessions.state(sid)["due"].get("detail", {})
             n, secs = int(detail.get("recordings", 2)), float(detail.get("seconds", 30.0))
             sessions.measure(sid, step, lambda progress: runtime.measure_pupil(n, secs, progress))
-            return {**sessions.state(sid), "setup": {"step": step, "measuring": True}}
-        result, ok = runtime.measure_wheel()
+        else:
+            sessions.measure(sid, step, lambda progress: runtime.measure_wheel(progress=progress))
+        return {**sessions.state(sid), "setup": {"step": step, "measuring": True}}
     sessions.act(sid, lambda s: s.setup(step, result, ok), "experimenter", f"setup-{step}")
     return {**sessions.state(sid), "setup": {"step": step, "ok": ok, "result": result}}
 

@@ -576,7 +576,9 @@ function renderSession(st) {
     if (m.step) {
       $("setup-progress").textContent = m.recording
         ? `Recording ${m.recording} of ${m.of}: ${fmt(m.elapsed_s, 1)} of ${m.seconds} s, ${m.samples} samples`
-        : "Starting the recording…";
+        : m.readings !== undefined
+          ? `Measuring the wheel, hands off: ${fmt(m.elapsed_s, 1)} of ${m.seconds} s, ${m.readings} readings`
+          : "Starting…";
     }
   }
   const rows = Object.entries(st.setup || {}).map(([step, r]) => el("tr", {},
@@ -638,15 +640,13 @@ const actions = {
   },
   simulate: () => act("simulate", "POST", `${S()}/simulate`),
   measure: async () => {
+    // measured in the background: the session's state shows its progress, then its result
+    // (a failed check names its reason under the session and stays due)
     const d = ui.state && ui.state.due;
-    if (d && d.kind === "setup" && d.step === "pupil_baseline") {
-      // recorded in the background: the session's state shows its progress, then its result
-      const r = await act("record the pupil baseline", "POST", `${S()}/setup/pupil_baseline`, { measure: true });
-      if (r) controlMsg("recording the pupil baseline: its progress is under Set-up");
-      return;
-    }
-    const r = await act("measure the wheel", "POST", `${S()}/setup/wheel`, { measure: true });
-    if (r && r.setup && !r.setup.ok) controlMsg(`wheel set-up not passed: ${JSON.stringify(r.setup.result)}`, true);
+    const pupil = d && d.kind === "setup" && d.step === "pupil_baseline";
+    const what = pupil ? "record the pupil baseline" : "measure the wheel";
+    const r = await act(what, "POST", `${S()}/setup/${pupil ? "pupil_baseline" : "wheel"}`, { measure: true });
+    if (r) controlMsg(`${pupil ? "recording the pupil baseline" : "measuring the wheel"}: its progress is under Set-up`);
   },
 };
 const setupMark = (ok) => {
