@@ -198,6 +198,19 @@ def run_realtime(
 Factory = Callable[[TrialConfig, Sequence[str]], Core]
 
 
+def joins(msg: TrialControl, current_trial: str, name: str | None = None) -> TrialConfig | None:
+    """The attempt a long-lived program (a page, the display, a bridge) takes up from a
+    `trial/control` message, as the cores do: the prepare of an attempt it is not on, or the
+    start of one it has not seen prepared (it started, or restarted, after the runner's last
+    prepare: the runner says the start again every second, with the configuration). None when
+    the message changes nothing, or names processes without `name`."""
+    if msg.command not in ("prepare", "start") or msg.config is None:
+        return None
+    if name is not None and msg.processes and name not in msg.processes:
+        return None
+    return msg.config if msg.header.trial_id != current_trial else None
+
+
 class _Attempts:
     """A long-lived service's view of the runner's `trial/control` commands: the attempt it is
     prepared for (its core built), the start that runs it, the end of it."""

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from masc.runtime.heartbeat import Beat
-from masc.runtime.shell import StopFlag
+from masc.runtime.shell import StopFlag, joins
 from schemas import (
     TOPICS,
     Message,
@@ -113,20 +113,18 @@ def main(argv: list[str] | None = None) -> int:
 
         def on_control(msg: TrialControl) -> None:
             trial = msg.header.trial_id
-            mine = not msg.processes or SERVICE in msg.processes
-            if msg.command == "prepare" and msg.config is not None and mine:
-                if trial != bus.trial_id:
-                    new = msg.config
-                    steer = steering_allowed(new, p) and not a.no_steering
-                    with engine.lock:
-                        core.new_trial(
-                            new, load_track(new.track, new.obstacles, new.obstacle_count), steer
-                        )
-                    state["steering"] = steer
-                    bus.trial_id = trial
-                    t0["ns"] = 0
-                    engine.hub.broadcast({"type": "trial", "trial_id": trial})
-            elif msg.command == "start" and trial == bus.trial_id and msg.t0_mono_ns:
+            new = joins(msg, bus.trial_id, SERVICE)
+            if new is not None:
+                steer = steering_allowed(new, p) and not a.no_steering
+                with engine.lock:
+                    core.new_trial(
+                        new, load_track(new.track, new.obstacles, new.obstacle_count), steer
+                    )
+                state["steering"] = steer
+                bus.trial_id = trial
+                t0["ns"] = 0
+                engine.hub.broadcast({"type": "trial", "trial_id": trial})
+            if msg.command == "start" and trial == bus.trial_id and msg.t0_mono_ns:
                 t0["ns"] = msg.t0_mono_ns
 
         beat = Beat(bus, SERVICE)

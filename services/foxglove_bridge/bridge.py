@@ -31,7 +31,7 @@ from foxglove.websocket import ChannelView, Client, ServerListener
 
 from masc.runtime.bus import Bus, BusArgs, Inbox, add_bus_args, open_session
 from masc.runtime.heartbeat import Beat
-from masc.runtime.shell import StopFlag
+from masc.runtime.shell import StopFlag, joins
 from schemas import TOPICS, TrialConfig, TrialControl, VehicleEvent, VehicleState, encode
 from schemas.codec import json_schema_bytes
 from world.track import load_track
@@ -124,13 +124,8 @@ def main(argv: list[str] | None = None) -> int:
                 beat()
                 for r in control.poll():
                     msg = r.msg
-                    if (
-                        isinstance(msg, TrialControl)
-                        and msg.command == "prepare"
-                        and msg.config is not None
-                        and msg.header.trial_id != bus.trial_id
-                    ):
-                        c = msg.config
+                    c = joins(msg, bus.trial_id) if isinstance(msg, TrialControl) else None
+                    if c is not None:
                         track = load_track(c.track, c.obstacles, c.obstacle_count)
                         bus.trial_id = msg.header.trial_id
                         hit.clear()

@@ -18,6 +18,7 @@ from pathlib import Path
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from masc.runtime.heartbeat import Beat
+from masc.runtime.shell import joins
 from schemas import SurveillanceResponse, SurveillanceSet, TrialConfig, TrialControl
 
 from .page import create_app, make_server
@@ -72,13 +73,13 @@ def main(argv: list[str] | None = None) -> int:
                             feed.on_set(msg)
                     elif isinstance(msg, TrialControl):
                         trial = msg.header.trial_id
-                        if msg.command == "prepare" and msg.config is not None:
+                        new = joins(msg, bus.trial_id)
+                        if new is not None:
                             with lock:
-                                if trial != bus.trial_id:
-                                    bus.trial_id = trial
-                                    t0["ns"] = 0
-                                    feed.set_planner(planner(msg.config, params))
-                        elif msg.command == "start" and trial == bus.trial_id:
+                                bus.trial_id = trial
+                                t0["ns"] = 0
+                                feed.set_planner(planner(new, params))
+                        if msg.command == "start" and trial == bus.trial_id:
                             t0["ns"] = msg.t0_mono_ns
                 inbox.arrived.wait(0.02)
 
