@@ -581,6 +581,8 @@ function renderSession(st) {
           : "Starting…";
     }
   }
+  // a measurement's "under way" line goes when it has ended (its result is in the table)
+  if (!(st.measuring || {}).step && $("control-msg").dataset.measuring) controlMsg("");
   const rows = Object.entries(st.setup || {}).map(([step, r]) => el("tr", {},
     el("th", { scope: "row" }, step.replace("_", " ")),
     el("td", {}, el("span", { class: `pill ${r.ok ? "ok" : "crit"}` }, r.ok ? "ok" : "failed")),
@@ -598,10 +600,12 @@ function setupValue(k, v) {
   return String(v);
 }
 
-function controlMsg(text, bad = false) {
+function controlMsg(text, bad = false, measuring = false) {
   const n = $("control-msg");
   n.textContent = text;
   n.className = bad ? "error" : "muted";
+  if (measuring) n.dataset.measuring = "1";
+  else delete n.dataset.measuring;
 }
 
 async function act(label, method, path, body) {
@@ -646,7 +650,7 @@ const actions = {
     const pupil = d && d.kind === "setup" && d.step === "pupil_baseline";
     const what = pupil ? "record the pupil baseline" : "measure the wheel";
     const r = await act(what, "POST", `${S()}/setup/${pupil ? "pupil_baseline" : "wheel"}`, { measure: true });
-    if (r) controlMsg(`${pupil ? "recording the pupil baseline" : "measuring the wheel"}: its progress is under Set-up`);
+    if (r) controlMsg(`${pupil ? "recording the pupil baseline" : "measuring the wheel"}: its progress is under Set-up`, false, true);
   },
 };
 const setupMark = (ok) => {
