@@ -68,6 +68,7 @@ PROCESSES: tuple[ProcessEntry, ...] = (
         "masc.lab.recorder",
         kind="program",
         realtime_only=True,
+        awaited=True,
         doc="every logged topic of each attempt to its MCAP log, metrics.json at its end",
     ),
     P(

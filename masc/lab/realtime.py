@@ -113,9 +113,10 @@ class RealtimeExecutor:
             supervisor.attach(bus)  # heartbeats: hung processes found, the supervisor's own sent
 
     def processes(self, cfg: TrialConfig) -> tuple[list[str], list[str]]:
-        """(every process that takes part, the cores among them that must report ready)."""
+        """(every process that takes part, those that must report ready before the start: the
+        cores and the awaited programs, the recorder among them)."""
         entries = self.profile.select(self.table, cfg)
-        return [e.name for e in entries], [e.name for e in entries if e.kind == "core"]
+        return [e.name for e in entries], [e.name for e in entries if e.kind == "core" or e.awaited]
 
     def _exited(self, names: list[str]) -> list[str]:
         """Which of `names` the local supervisor saw exit and not come back (out of restarts or

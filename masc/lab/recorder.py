@@ -86,6 +86,15 @@ class Recorder:
 
     # -- control ---------------------------------------------------------------------------------
 
+    def status(self) -> tuple[str, str]:
+        """(trial, state) for `system/status`: the attempt being recorded ("running"), else
+        the newest one prepared ("ready": its log opens at its start), else ("", "idle")."""
+        if self.cur is not None:
+            return self.cur.trial_id, "running"
+        if self.prepared:
+            return next(reversed(self.prepared)), "ready"
+        return "", "idle"
+
     def control(self, msg: TrialControl, now: float) -> None:
         trial = msg.header.trial_id
         if trial in self.done:
@@ -246,7 +255,10 @@ def main(argv: list[str] | None = None) -> int:
                 beat()
                 for r in ctl.poll():
                     if isinstance(r.msg, TrialControl):
+                        before = len(rec.prepared)
                         rec.control(r.msg, now)
+                        if len(rec.prepared) != before:
+                            next_status = 0.0  # say at once that it is ready for it
                 for r in data.poll():
                     rec.write(r)
                 if rec.due(time.monotonic()):
@@ -257,9 +269,12 @@ def main(argv: list[str] | None = None) -> int:
                     beat.busy(0.0)
                 if now >= next_status:
                     next_status = now + 1.0
+                    # recording an attempt; or ready for the newest one prepared (the runner
+                    # starts an attempt only once its recorder is: none runs unrecorded)
+                    trial, state = rec.status()
                     st = status_message(None, None, None, 0.0, refusals(), dict(data.seqs.gaps),
-                                        SERVICE, "running" if rec.cur else "idle")  # fmt: skip
-                    bus.publish("system/status", st, 0.0)
+                                        SERVICE, state)  # fmt: skip
+                    bus.publish("system/status", st, 0.0, trial_id=trial)
                 data.arrived.wait(0.01)
         finally:
             if rec.cur is not None:

@@ -52,6 +52,9 @@ class ProcessEntry:
     roles: tuple[Role, ...] = ("sim",)
     #: not in lockstep runs (where the clock process records the trial itself)
     realtime_only: bool = False
+    #: a program the runner waits for like a core: an attempt starts only once it reports
+    #: ready for it (the recorder: no attempt runs unrecorded)
+    awaited: bool = False
     doc: str = ""
 
     @property
