@@ -128,12 +128,19 @@ def run(a: argparse.Namespace) -> int:
                 if kind == "consent":
                     api("POST", "/api/participant/consent", token=ptok, json={"agree": True})
                 elif kind == "setup":
-                    body = {"measure": True} if due["step"] == "wheel" else {
-                        "result": {"simulated": True}}  # fmt: skip
-                    r = api("POST", f"/api/sessions/{sid}/setup/{due['step']}", json=body)
-                    print(f"set-up {due['step']}: {r.get('setup', {}).get('result', body)}")
-                    if not r.get("setup", {}).get("ok", True):
-                        raise RuntimeError(f"the {due['step']} set-up failed: {r['setup']}")
+                    step = due["step"]
+                    if step == "wheel":  # measured in the session's worker: wait for its end
+                        api("POST", f"/api/sessions/{sid}/setup/wheel", json={"measure": True})
+                        while (st := api("GET", f"/api/sessions/{sid}"))["phase"] == "measuring":
+                            time.sleep(0.2)
+                        res = st["setup"].get("wheel", {})
+                    else:
+                        body = {"result": {"simulated": True}}
+                        r = api("POST", f"/api/sessions/{sid}/setup/{step}", json=body)
+                        res = {"ok": r["setup"]["ok"], **r["setup"]["result"]}
+                    print(f"set-up {step}: {res}")
+                    if not res.get("ok", False):
+                        raise RuntimeError(f"the {step} set-up failed: {res}")
                 elif kind == "survey":
                     pages = [(p["survey"], p["half"], p["pairwise"]) for p in due["pages"]]
                     trial = due["phase"] == "trial" and last_trial is not None
