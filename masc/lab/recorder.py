@@ -87,10 +87,11 @@ class Recorder:
     # -- control ---------------------------------------------------------------------------------
 
     def status(self) -> tuple[str, str]:
-        """(trial, state) for `system/status`: the attempt being recorded ("running"), else
-        the newest one prepared ("ready": its log opens at its start), else ("", "idle")."""
+        """(trial, state) for `system/status`: ("", "running") while it records an attempt
+        (its own status is not part of the attempt's log), else the newest attempt prepared
+        ("ready": the runner waits for it; its log opens at its start), else ("", "idle")."""
         if self.cur is not None:
-            return self.cur.trial_id, "running"
+            return "", "running"
         if self.prepared:
             return next(reversed(self.prepared)), "ready"
         return "", "idle"

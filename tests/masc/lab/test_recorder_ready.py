@@ -1,6 +1,7 @@
 """No attempt runs unrecorded: the recorder is awaited by the runner like a core. On a real
 router the recorder process says it is ready for a prepared attempt (`system/status`, the
-attempt's trial id), at once, and running once it records it; the process table marks it
+attempt's trial id), at once, and running once it records it (its own status then not part
+of the attempt's log); the process table marks it
 awaited, so the real-time runner does not start before that. Before, a recorder that came up
 after the runner's last prepare saw only the start, took itself for restarted and failed the
 attempt, which then had no log."""
@@ -40,7 +41,7 @@ def test_the_recorder_says_ready_for_a_prepared_attempt_then_running(router, tmp
             run = Bus(s, "runner", "rec-1")
             status = run.inbox(("system/status",), any_trial=True)
 
-            def until(state: str, say: TrialControl, timeout_s: float = 30.0) -> bool:
+            def until(want: tuple[str, str], say: TrialControl, timeout_s: float = 30.0) -> bool:
                 end = time.monotonic() + timeout_s
                 while time.monotonic() < end:
                     run.publish("trial/control", say, 0.0)
@@ -48,7 +49,7 @@ def test_the_recorder_says_ready_for_a_prepared_attempt_then_running(router, tmp
                         m = r.msg
                         if isinstance(m, ServiceStatus) and m.process == "recorder":
                             seen.append((m.header.trial_id, m.state))
-                            if (m.header.trial_id, m.state) == ("rec-1", state):
+                            if (m.header.trial_id, m.state) == want:
                                 return True
                     time.sleep(0.2)
                 return False
@@ -57,11 +58,13 @@ def test_the_recorder_says_ready_for_a_prepared_attempt_then_running(router, tmp
             info = AttemptInfo(log_dir="rec-1")
             prepare = TrialControl(header=unstamped(), command="prepare", config=cfg,
                                    attempt=info)  # fmt: skip
-            assert until("ready", prepare), seen
+            assert until(("rec-1", "ready"), prepare), seen
             assert ("", "idle") in seen or seen[0] == ("rec-1", "ready")
             start = TrialControl(header=unstamped(), command="start", config=cfg, attempt=info,
                                  t0_mono_ns=time.monotonic_ns())  # fmt: skip
-            assert until("running", start), seen
+            # recording: its own status is not part of the attempt (no trial id)
+            assert until(("", "running"), start), seen
+            assert cfg.trial_id and list((tmp_path / "rec-1").glob("trial.mcap*")), "recording"
             run.publish("trial/control", TrialControl(header=unstamped(), command="stop"), 0.0)
             status.undeclare()
             run.close()
