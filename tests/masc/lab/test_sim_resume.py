@@ -32,13 +32,20 @@ def _rows(path: Path) -> list[dict[str, str]]:
         return list(csv.DictReader(fh))
 
 
-def _last_event(out: Path) -> str | None:
+def _last_event(out: Path) -> dict | None:
     last = None
     for j in sorted((out / "journal").glob("*.jsonl")):
         lines = [x for x in j.read_text().splitlines() if x.strip()]
         if lines:
-            last = json.loads(lines[-1])["e"]
+            last = json.loads(lines[-1])
     return last
+
+
+def _attempt_under_way(out: Path) -> bool:
+    """The last journal event begins an attempt and that attempt's log folder is there (the
+    folder a resume moves aside)."""
+    ev = _last_event(out)
+    return ev is not None and ev["e"] == "begin" and any((out / "logs").glob(f"*/{ev['trial']}"))
 
 
 @pytest.mark.slow
@@ -55,7 +62,7 @@ def test_killed_and_resumed_gives_the_rows_of_an_uninterrupted_run(tmp_path):
     while time.monotonic() < deadline:
         if (cut / "trials.csv").exists() and len(_rows(cut / "trials.csv")) >= 3:
             grew = True  # rows appear one by one while the study runs
-            if _last_event(cut) == "begin":
+            if _attempt_under_way(cut):
                 break
         time.sleep(0.05)
     p.send_signal(signal.SIGKILL)
