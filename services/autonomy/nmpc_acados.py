@@ -21,11 +21,13 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import fcntl
 import hashlib
 import io
 import json
 import math
 import os
+import shutil
 import sys
 import tempfile
 import time
@@ -218,19 +220,27 @@ class AcadosBackend:
         ocp.code_export_directory = str(self.build_dir / "c_generated_code")
         json_file = str(self.build_dir / f"{name}.json")
         lib = Path(ocp.code_export_directory) / f"libacados_ocp_solver_{name}.so"
-        fresh = not lib.exists()
         t0 = time.perf_counter()
         cwd = os.getcwd()
         sink = io.StringIO()
-        try:
-            os.chdir(self.build_dir)  # the templates write a few files relative to the cwd
-            with contextlib.redirect_stdout(sink):
-                self.solver = AcadosOcpSolver(
-                    ocp, json_file=json_file, build=fresh, generate=fresh, verbose=False
-                )
-        finally:
-            os.chdir(cwd)
+        # Processes started together (masc sim --jobs, masc calibrate --jobs) share the cache:
+        # one generates and compiles while the others wait on the folder's lock, then load it.
+        with open(self.build_dir / "build.lock", "w") as lock:
+            fcntl.flock(lock, fcntl.LOCK_EX)
+            fresh = not lib.exists()
+            if fresh:
+                # a build cut short (killed process) leaves folders the generator refuses
+                shutil.rmtree(ocp.code_export_directory, ignore_errors=True)
+            try:
+                os.chdir(self.build_dir)  # the templates write a few files relative to the cwd
+                with contextlib.redirect_stdout(sink):
+                    self.solver = AcadosOcpSolver(
+                        ocp, json_file=json_file, build=fresh, generate=fresh, verbose=False
+                    )
+            finally:
+                os.chdir(cwd)
         self.build_s = time.perf_counter() - t0
+        self.compiled = fresh  # this process generated and compiled the solver
         self._reset_needed = False
 
     def shift_multipliers(self, lam: dict, shift: int) -> dict:

@@ -1,5 +1,7 @@
 """Closed loop of planner + executor alone, on its own 3-DoF model as the plant."""
 
+import time
+
 import numpy as np
 import pytest
 
@@ -92,3 +94,53 @@ def test_acados_recovers_from_a_corrupted_solver_memory():
         solver.set(k, "lam", np.full_like(solver.get(k, "lam"), np.nan))
     statuses = [pl.plan(req(162.0 + 12.0 * k, 1.0 + k)).status for k in range(3)]
     assert statuses == ["ok", "ok", "ok"]
+
+
+def _build_acados_in(cache: str, go=None, out=None) -> str:
+    from services.autonomy.nmpc import load_nmpc_params
+
+    p = load_nmpc_params()
+    d = p.model_dump(by_alias=True)
+    d["backend"] = "acados"
+    d["acados"] = {**d["acados"], "cache_dir": cache}
+    tr = load_track("1", obstacles=False)
+    if go is not None:
+        go.wait()  # every process imported and ready: start the builds together
+    try:
+        pl = NmpcPlanner(tr, 0.0, type(p).model_validate(d))
+        x, y, psi, _ = tr.at(150.0)
+        plan = pl.plan(PlanRequest(0.0, x, y, psi, 12.0, 0.0, 0.0, 0.0, 0.0, 150.0, 22.5))
+        status = plan.status + (" compiled" if pl.backend.compiled else "")
+    except Exception as e:
+        status = f"{type(e).__name__}: {e}"
+    if out is not None:
+        out.put(status)
+    return status
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _acados_available(), reason="comma-deps-acados not installed")
+def test_acados_processes_started_together_share_one_fresh_cache(tmp_path):
+    """`masc sim --jobs 2` on a machine with no compiled solver yet: the workers find the cache
+    empty at once. One generates and compiles, the others wait and load it (the generator's
+    `makedirs` refused the later ones before). A folder left by a build cut short (generated
+    code, no library) is built again."""
+    import multiprocessing as mp
+
+    cache = tmp_path / "cache"
+    ctx = mp.get_context("spawn")
+    go, out = ctx.Event(), ctx.Queue()
+    procs = [ctx.Process(target=_build_acados_in, args=(str(cache), go, out)) for _ in range(3)]
+    for pr in procs:
+        pr.start()
+    time.sleep(8.0)  # let them import (spawned interpreters)
+    go.set()
+    statuses = [out.get(timeout=300) for _ in procs]
+    for pr in procs:
+        pr.join(timeout=30)
+    assert sorted(statuses) == ["ok", "ok", "ok compiled"]  # compiled once, loaded twice
+    built = list(cache.iterdir())
+    assert len(built) == 1
+    for so in built[0].glob("c_generated_code/*.so"):
+        so.unlink()
+    assert _build_acados_in(str(cache)) == "ok compiled"
