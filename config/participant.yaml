@@ -131,11 +131,17 @@ attention:
   min_road_glance_s: 1.2
   hurried_road_glance_s: 0.8           # at high time pressure (assumed)
   # Keep the eyes on the road (no glance away; a glance under way is cut short) from this long
-  # before the lane change around an obstacle it has seen begins until it has passed it, or while
-  # its own lateral error is large (SEEV value of the driving task, Wickens et al. 2003; assumed
-  # values). While looking away it knows where the obstacle is from its last look and the time
-  # since (the car's speed from the display).
+  # before the lane change around an obstacle it has seen begins until the car is in the offset
+  # lane (this share of the ramp into it, which world.track.lane_change_offset completes at 0.8),
+  # or while its own lateral error from the path it means to drive is large (SEEV value of the
+  # driving task, Wickens et al. 2003; assumed values). In the offset lane beside the obstacle
+  # the time-to-tolerance rule below decides, as on the centre line: keeping the eyes on the
+  # road until past the obstacle cost one image set per obstacle at 12.5 m/s (a 6.5 s answer
+  # window inside a 7 s no-look span), where people answered 91 % of the sets
+  # (docs/participant.md "Calibration"). While looking away it knows where the obstacle is from
+  # its last look and the time since (the car's speed from the display).
   defer_before_lane_change_s: 1.5
+  defer_lane_change_share: 0.8
   defer_lateral_error_m: 1.5
   # Occlusion strategy (Godthelp, Milgram & Blaauw 1984, Hum Factors 26:257): drivers look away
   # only while the time to line crossing (TLC) leaves room for the glance, and look back with a
@@ -191,11 +197,11 @@ surveys:
   # time pressure (0..1), torque |tau_h| (Nm), lane error (m), surveillance misses (fraction of the
   # sets it saw), obstacles hit (count), disagreement (Nm of torque against the wheel's motion).
   tlx_noise_sd: 7.0                    # within-person rating noise (assumed)
-  mental: {base: 5.0, load: 35.0, time_pressure: 10.0}
+  mental: {base: 5.0, load: 28.0, time_pressure: 10.0}
   physical: {base: 3.0, torque_nm: 10.0, disagreement_nm: 8.0}
   temporal: {base: 5.0, time_pressure: 30.0, load: 8.0}
   performance: {base: 5.0, lane_error_m: 15.0, miss_fraction: 40.0, obstacles_hit: 15.0}
-  effort: {base: 5.0, load: 30.0, torque_nm: 8.0}
+  effort: {base: 5.0, load: 24.0, torque_nm: 8.0}
   frustration: {base: 3.0, disagreement_nm: 15.0, miss_fraction: 25.0, obstacles_hit: 15.0}
   # Ranges and steps of every scale are the survey definitions a person answers too
   # (schemas/survey.py): TLX 0..100 in 5s, workload 0..20, trust 1..7.

@@ -22,9 +22,11 @@ import json
 import sys
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
+
+from tqdm import tqdm
 
 #: Experiment 4, low-speed autonomy (12.5 m/s), low urgency (6.5 s), non-adaptive consolidation:
 #: the reference study's means of people. Key -> (target, tolerance, absolute tolerance?).
@@ -93,17 +95,27 @@ def _mean(rows: list[dict[str, Any]], key: str) -> float | None:
 
 def calibrate(
     study: str, condition: str, trials: int, jobs: int = 1, seed: int = 0,
-    max_time_s: float | None = None,
+    max_time_s: float | None = None, progress: bool = False,
 ) -> dict[str, Any]:  # fmt: skip
     """Run the trials; figures (model mean, target, within tolerance) and the restart rate."""
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as d:
         work = [(study, condition, k, seed, max_time_s, d) for k in range(trials)]
+        bar = tqdm(
+            total=trials, unit="trial", desc=f"calibrate {study} {condition}",
+            disable=not progress, file=sys.stderr,
+        )  # fmt: skip
+        rows = []
         if jobs > 1:
             with ProcessPoolExecutor(jobs) as ex:
-                rows = list(ex.map(run_one, work))
+                for fut in as_completed([ex.submit(run_one, w) for w in work]):
+                    rows.append(fut.result())
+                    bar.update(1)
         else:
-            rows = [run_one(w) for w in work]
+            for w in work:
+                rows.append(run_one(w))
+                bar.update(1)
+        bar.close()
     rows.sort(key=lambda r: r["trial"])
     calibrating = (study, condition) == CALIBRATION
     figures: dict[str, dict[str, Any]] = {}
@@ -173,6 +185,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0, help="first participant seed")
     ap.add_argument("--max-time-s", type=float, default=None, help="cap trials (smoke tests)")
     ap.add_argument("--json", action="store_true", help="one JSON object instead of the table")
+    ap.add_argument("--quiet", action="store_true", help="no progress bar")
     ap.add_argument(
         "--set", action="append", default=[], metavar="FILE.KEY=VALUE",
         help="change a tuning value of config/FILE.yaml for this run (repeatable)",
@@ -190,7 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.set:
         apply_settings(parse_settings(a.set))
     res = calibrate(st.name if Path(a.study).suffix != ".yaml" else a.study, a.condition,
-                    a.trials, a.jobs, a.seed, a.max_time_s)  # fmt: skip
+                    a.trials, a.jobs, a.seed, a.max_time_s, progress=not a.quiet)  # fmt: skip
     if a.json:
         print(json.dumps({k: v for k, v in res.items()}, indent=2, default=float))
     else:

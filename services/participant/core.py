@@ -101,7 +101,7 @@ class ParticipantCore(Core):
         self._paddle_until = -1.0
         self._screens: dict[int, bool] = {}  # set_id -> a threat is drawn on the screen
         self._paddle: tuple[bool, bool] = (False, False)
-        self._lateral_m = 0.0  # its own perceived lateral position on the road
+        self._lateral_m = 0.0  # its own perceived lateral position relative to its path
         self._lateral_rate = 0.0  # and its rate (m/s, from the heading relative to the road)
         self._passed: set[int] = set()
         self.tau_h = 0.0
@@ -109,10 +109,15 @@ class ParticipantCore(Core):
     # -- helpers ------------------------------------------------------------------------------
 
     def _perceive_lateral(self, f: Frame) -> None:
-        """Lateral position on the road and its rate, as the display shows them."""
+        """Lateral position and its rate, as the display shows them, relative to the path it
+        means to drive: the centre line, or the lane it is changing to around an obstacle (off
+        the centre line there is where it wants to be, not an error to correct before it may
+        look away, nor a performance it would rate as poor)."""
         _, lat, psi_road = self.track.project(f.x_m, f.y_m, f.s_m)
-        self._lateral_m = lat
-        self._lateral_rate = f.speed_mps * math.sin(f.yaw_rad - psi_road)
+        off = self.steering.path_offset
+        slope = 0.5 * (off(f.s_m + 1.0, f.s_m) - off(f.s_m - 1.0, f.s_m))
+        self._lateral_m = lat - off(f.s_m, f.s_m)
+        self._lateral_rate = f.speed_mps * (math.sin(f.yaw_rad - psi_road) - slope)
 
     def time_to_tolerance_s(self, f: Frame, t_s: float) -> float:
         """Time to line crossing (TLC, Godthelp, Milgram & Blaauw 1984) of its own lateral
@@ -168,9 +173,9 @@ class ParticipantCore(Core):
         # where the car is now, from the last look at the display and the time since
         s_now = f.s_m + u * max(0.0, t_s - f.t_s)
         lead = d.avoid_ramp_in_m + a.defer_before_lane_change_s * u
-        return any(
-            -d.avoid_hold_after_m <= so - s_now <= lead for so in self.steering.seen_obstacles
-        )
+        # until the share of the lane change that takes the car into the offset lane is done
+        until = d.avoid_ramp_in_m * (1.0 - a.defer_lane_change_share)
+        return any(until <= so - s_now <= lead for so in self.steering.seen_obstacles)
 
     # -- Core ---------------------------------------------------------------------------------
 

@@ -62,6 +62,7 @@ class AttentionParams(Params):
     min_road_glance_s: NonNeg
     hurried_road_glance_s: NonNeg
     defer_before_lane_change_s: NonNeg
+    defer_lane_change_share: Annotated[float, Field(ge=0.0, le=1.0)]
     defer_lateral_error_m: Pos
     tlc_margin_s: NonNeg
 

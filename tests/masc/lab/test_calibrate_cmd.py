@@ -34,7 +34,11 @@ def test_a_small_calibration_run(tmp_path, capsys):
     for key in cal.TARGETS:
         assert key in text
     assert cal.main(["--study", study, "--condition", "low-low", "--trials", "1"]) == 0
-    assert "lane_keeping_error_m" in capsys.readouterr().out
+    out = capsys.readouterr()
+    assert "lane_keeping_error_m" in out.out
+    assert "1/1" in out.err  # the progress bar, on stderr
+    assert cal.main(["--study", study, "--condition", "low-low", "--trials", "1", "--quiet"]) == 0
+    assert "1/1" not in capsys.readouterr().err
     assert cal.main(["--study", "exp4", "--condition", "warp-drive"]) == 2
 
 

@@ -314,6 +314,48 @@ def test_a_seen_obstacle_cuts_a_glance_away_short() -> None:
     assert att.target == "driving" and att.task_active()
 
 
+def test_in_the_offset_lane_its_error_is_from_the_path_it_means_to_drive() -> None:
+    """Beside an obstacle, steady in the offset lane, the car is 3.2 m off the centre line where
+    it means to be: no lateral error to correct first, the time-to-tolerance rule decides, and a
+    glance away is allowed (keeping the eyes on the road until past the obstacle cost an image
+    set per obstacle). Before the car is in the offset lane the lane change keeps the eyes."""
+    d, a = P.driver, P.attention
+
+    def looked(s0: float, lateral: float) -> ParticipantCore:
+        core = ParticipantCore(_cfg(obstacles=True, track="1"))
+        so = core.track.obstacles_s[0]
+        core.steering.seen_obstacles.append(so)
+        x, y, yaw, _ = core.track.at(so + s0)
+        yaw_n = yaw + math.pi / 2  # the road's left normal
+        vs = VehicleState.neutral(
+            x_m=x + lateral * math.cos(yaw_n), y_m=y + lateral * math.sin(yaw_n), yaw_rad=yaw,
+            u_mps=12.5, s_m=so + s0,
+        )  # fmt: skip
+        inp = Inputs(core.inputs)
+        inp.deliver("vehicle/state", vs, 0.0)
+        for k in range(60):
+            core.step(0.01 * k, inp)
+        return core
+
+    # 5 m before the obstacle, at the offset, parallel to the road
+    core = looked(-5.0, d.avoid_offset_m)
+    f = core.view.percept
+    assert f is not None
+    assert abs(core._lateral_m) < 0.05 and abs(core._lateral_rate) < 0.05
+    assert not core._defer(f, f.t_s)
+    # the same place on the centre line: 3.2 m off its path, the eyes stay on the road
+    core = looked(-5.0, 0.0)
+    f = core.view.percept
+    assert f is not None and abs(core._lateral_m) > a.defer_lateral_error_m
+    assert core._defer(f, f.t_s)
+    # half-way into the lane change (on its path): still the lane change's
+    s_half = -0.6 * d.avoid_ramp_in_m
+    core = looked(s_half, core.steering.path_offset(core.track.obstacles_s[0] + s_half))
+    f = core.view.percept
+    assert f is not None and abs(core._lateral_m) < 0.05
+    assert core._defer(f, f.t_s)
+
+
 def test_looks_away_only_with_time_to_spare_before_leaving_its_lane() -> None:
     """Occlusion strategy (Godthelp et al. 1984): a car drifting sideways leaves too little time
     to line crossing for a glance, a steady one does not; a glance under way ends when the time
