@@ -232,9 +232,7 @@ class AutonomyCore(Core):
         t = req.t_s
         n = max(0, math.ceil((t_eff_s - t) / self.plant.dt_s - 1e-9))
         s = req.s_m
-        for _ in range(n):
-            x = self.plant.step(x, plan, t)
-            t += self.plant.dt_s
+        x, t = self.plant.predict(x, plan, t, n)
         if not np.all(np.isfinite(x)):
             return replace(base, delta_rate_radps=rate_radps)
         if n:

@@ -105,6 +105,69 @@ def _c_stdout_silenced():
 _LIBC = ctypes.CDLL(None)
 
 
+class _StageIO:
+    """The C functions behind ``AcadosOcpSolver.set(k, "p"|"x"|"u", v)``,
+    ``constraints_set(k, "lbx"|"ubx", v)`` and ``get(k, "x"|"u")``, looked up and typed once.
+    The template's methods look the function up, set its argument types, query the field's
+    dimension and cast the pointer on every call (about 20 us each, some 200 calls a solve);
+    here the dimensions are checked once, against the template's own queries, and each call
+    is the C call alone. The values passed are the same doubles."""
+
+    def __init__(self, solver, name: str, N: int, nx: int, nbx: tuple[int, int]) -> None:
+        lib = solver.shared_lib
+        vp, ci, cp = ctypes.c_void_p, ctypes.c_int, ctypes.c_char_p
+        # lib[...] makes a function object of our own (getattr would share the template's)
+        self._params = lib[f"{name}_acados_update_params"]
+        self._params.argtypes = [vp, ci, vp, ci]
+        self._params.restype = ci
+        self._out_set = lib["ocp_nlp_out_set"]
+        self._out_set.argtypes = [vp, vp, vp, ci, cp, vp]
+        self._out_set.restype = None
+        self._out_get = lib["ocp_nlp_out_get"]
+        self._out_get.argtypes = [vp, vp, vp, ci, cp, vp]
+        self._out_get.restype = None
+        self._con_set = lib["ocp_nlp_constraints_model_set"]
+        self._con_set.argtypes = [vp, vp, vp, ci, cp, vp]
+        self._con_set.restype = ci
+        self._capsule = solver.capsule
+        self._cfg, self._dims = solver.nlp_config, solver.nlp_dims
+        self._out, self._in = solver.nlp_out, solver.nlp_in
+        self.N, self.nx = N, nx
+        self.nu = len(solver.get(0, "u"))
+        # the layout assumed below, as the template's own dimension queries report it
+        dims_of = lib["ocp_nlp_constraint_dims_get_from_attr"]
+        dims_of.argtypes = [vp, vp, vp, ci, cp, vp]
+        dims_of.restype = ci
+        d = np.zeros(2, dtype=np.intc)
+        for k in range(N + 1):
+            if len(solver.get(k, "x")) != nx or (k < N and len(solver.get(k, "u")) != self.nu):
+                raise RuntimeError(f"acados stage {k}: unexpected dimensions")
+            for field in (b"lbx", b"ubx"):
+                dims_of(self._cfg, self._dims, self._out, k, field, d.ctypes.data)
+                if int(d[0]) != nbx[min(k, 1)]:
+                    raise RuntimeError(f"acados stage {k}: {field.decode()} has {d[0]} entries")
+
+    def set_params(self, k: int, v: np.ndarray) -> None:
+        if self._params(self._capsule, k, v.ctypes.data, v.shape[0]) != 0:
+            raise RuntimeError(f"acados: setting the parameters of stage {k} failed")
+
+    def set_out(self, k: int, field: bytes, v: np.ndarray) -> None:
+        self._out_set(self._cfg, self._dims, self._out, k, field, v.ctypes.data)
+
+    def set_bounds(self, k: int, field: bytes, v: np.ndarray) -> None:
+        self._con_set(self._cfg, self._dims, self._in, k, field, v.ctypes.data)
+
+    def solution(self) -> tuple[np.ndarray, np.ndarray]:
+        """The primal solution: states (N+1, nx) and controls (N, nu)."""
+        xs = np.zeros((self.N + 1, self.nx))
+        us = np.zeros((self.N, self.nu))
+        for k in range(self.N + 1):
+            self._out_get(self._cfg, self._dims, self._out, k, b"x", xs[k].ctypes.data)
+            if k < self.N:
+                self._out_get(self._cfg, self._dims, self._out, k, b"u", us[k].ctypes.data)
+        return xs, us
+
+
 class AcadosBackend:
     name = "acados"
 
@@ -242,45 +305,59 @@ class AcadosBackend:
         self.build_s = time.perf_counter() - t0
         self.compiled = fresh  # this process generated and compiled the solver
         self._reset_needed = False
+        self._nb = 3 if self.free_t else 2  # state bounds of stages 1..N: delta_a, u (, T_p)
+        self._io = _StageIO(self.solver, name, self.N, self.nx, (NX, self._nb))
+
+    def _load(self, prob: Problem) -> None:
+        """The problem's data into the solver: per stage the parameters, the primal guess and
+        the state bounds (the speed bound u_ub varies along the horizon), the measured state as
+        the bounds of stage 0. The same C calls as the template's per-stage ``set`` and
+        ``constraints_set``, with the stages' values built as arrays in one go."""
+        N, p, lim, io = self.N, self.p, self.p.limits, self._io
+        third = prob.dist_req_m if self.free_t else prob.u_c_mps
+        par = np.empty((N + 1, NP))
+        par[:, :NREF] = prob.refs
+        par[:, NREF:] = (prob.t_p_s, prob.prog_off_m, third)
+        xg = np.empty((N + 1, self.nx))
+        xg[:, :NX] = prob.x_guess
+        if self.free_t:
+            xg[:, NX] = prob.t_p_s
+        lb = np.empty((N + 1, self._nb))
+        ub = np.empty((N + 1, self._nb))
+        lb[:, 0], lb[:, 1] = -lim.delta_max_rad, lim.u_min_mps
+        ub[:, 0], ub[:, 1] = lim.delta_max_rad, prob.u_ub
+        if self.free_t:
+            lb[:, 2], ub[:, 2] = p.horizon.t_min_s, p.horizon.t_max_s
+        ug = np.ascontiguousarray(prob.u_guess, dtype=float)
+        for k in range(N + 1):
+            io.set_params(k, par[k])
+            io.set_out(k, b"x", xg[k])
+            if k < N:
+                io.set_out(k, b"u", ug[k])
+            if k > 0:
+                io.set_bounds(k, b"lbx", lb[k])
+                io.set_bounds(k, b"ubx", ub[k])
+        x0 = np.ascontiguousarray(prob.x0, dtype=float)
+        io.set_bounds(0, b"lbx", x0)
+        io.set_bounds(0, b"ubx", x0)
 
     def shift_multipliers(self, lam: dict, shift: int) -> dict:
         return lam  # acados keeps its multipliers in the solver; the primal shift is ours
 
     def solve(self, prob: Problem) -> SolveOut:
-        s, N, p = self.solver, self.N, self.p
-        lim = p.limits
-        x0 = prob.x0
+        s, p = self.solver, self.p
         if self._reset_needed:
             # A failed solve can leave non-finite iterates and multipliers in the solver's memory,
             # and every later QP then fails at once: start again from zeros (the primal guess is
             # set below).
             s.reset()
             self._reset_needed = False
-        for k in range(N + 1):
-            third = prob.dist_req_m if self.free_t else prob.u_c_mps
-            s.set(k, "p", np.concatenate([prob.refs[k], [prob.t_p_s, prob.prog_off_m, third]]))
-            xg = prob.x_guess[k]
-            if self.free_t:
-                xg = np.concatenate([xg, [prob.t_p_s]])
-            s.set(k, "x", xg)
-            if k < N:
-                s.set(k, "u", prob.u_guess[k])
-            if k > 0:
-                lb = [-lim.delta_max_rad, lim.u_min_mps]
-                ub = [lim.delta_max_rad, float(prob.u_ub[k])]
-                if self.free_t:
-                    lb.append(p.horizon.t_min_s)
-                    ub.append(p.horizon.t_max_s)
-                s.constraints_set(k, "lbx", np.array(lb))
-                s.constraints_set(k, "ubx", np.array(ub))
-        s.constraints_set(0, "lbx", x0)
-        s.constraints_set(0, "ubx", x0)
+        self._load(prob)
         t0 = time.perf_counter()
         with _c_stdout_silenced():
             status = s.solve()
         dt = (time.perf_counter() - t0) * 1e3
-        xs = np.array([s.get(k, "x") for k in range(N + 1)])
-        us = np.array([s.get(k, "u") for k in range(N)])
+        xs, us = self._io.solution()
         iters = int(np.asarray(s.get_stats("sqp_iter")).ravel()[0])
         cost = float(s.get_cost())
         tp = float(xs[0, NX]) if self.free_t else prob.t_p_s

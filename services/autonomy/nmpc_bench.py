@@ -18,6 +18,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from services.autonomy.nmpc import NmpcPlanner, NmpcRequest, wrap_angle
@@ -32,11 +33,14 @@ from services.autonomy.nmpc_model import (
     IV,
     IX,
     IY,
+    NU,
     NX,
     ModelFunctions,
     NmpcParams,
     ax_bounds,
     load_nmpc_params,
+    poly3,
+    rk4,
 )
 from services.autonomy.planner import PlanResult
 from services.autonomy.receding import RecedingHorizon
@@ -56,6 +60,7 @@ class Plant:
 
     def __post_init__(self) -> None:
         self.f = ModelFunctions(self.p, steps=1)
+        self._runs: dict[int, ca.Function] = {}  # predict's n steps, by n
 
     def step(self, x: np.ndarray, plan: PlanResult, t_s: float) -> np.ndarray:
         lim = self.p.limits
@@ -72,6 +77,45 @@ class Plant:
         xn = self.f.integrate(x, np.array([gamma, jerk]), self.dt_s)
         xn[IU] = max(xn[IU], lim.u_min_mps)
         return xn
+
+    def predict(
+        self, x: np.ndarray, plan: PlanResult, t_s: float, n: int
+    ) -> tuple[np.ndarray, float]:
+        """``n`` steps from ``t_s``: the state and time after them, as ``n`` calls of ``step``
+        give them (the same operations, evaluated by CasADi in one call instead of ``n``)."""
+        ts = [t_s]
+        for _ in range(n):
+            ts.append(ts[-1] + self.dt_s)  # the time accumulated as the stepping loop does
+        if n == 0:
+            return x, t_s
+        d, u = plan.samples(np.array(ts))
+        run = self._runs.get(n)
+        if run is None:
+            run = self._runs[n] = self._step_function().mapaccum("predict", n)
+        h = np.full(n, self.dt_s)
+        xs = run(x, d[1:], u[:-1], u[1:], h)
+        return np.asarray(xs)[:, -1].copy(), ts[-1]
+
+    def _step_function(self) -> ca.Function:
+        """``step`` as one CasADi function of (x, delta_a(t + dt), u(t), u(t + dt), dt): the
+        servo laws (np.clip as fmin/fmax, which agree on every finite value) and the RK4 step
+        of ``ModelFunctions(p, steps=1)``."""
+        lim = self.p.limits
+        x = ca.SX.sym("x", NX)
+        d_next, u_now, u_next, h = (ca.SX.sym(n) for n in ("d_next", "u_now", "u_next", "h"))
+
+        def clip(v, lo, hi):
+            return ca.fmin(ca.fmax(v, lo), hi)
+
+        gamma = clip((d_next - x[IDA]) / h, -lim.gamma_max_radps, lim.gamma_max_radps)
+        lo, hi = poly3(lim.ax_min_coef, x[IU]), poly3(lim.ax_max_coef, x[IU])
+        a_des = clip((u_next - u_now) / h + (u_now - x[IU]) / self.speed_tau_s, lo, hi)
+        jerk = clip((a_des - x[IAX]) / 0.1, -lim.jerk_max_mps3, lim.jerk_max_mps3)
+        uc = ca.vertcat(gamma, jerk)
+        assert uc.shape[0] == NU
+        xn = rk4(x, uc, h, self.p, 1)
+        xn[IU] = ca.fmax(xn[IU], lim.u_min_mps)
+        return ca.Function("plant_step", [x, d_next, u_now, u_next, h], [xn])
 
 
 def request(t_s: float, x: np.ndarray, s_m: float, speed_max: float) -> NmpcRequest:

@@ -55,6 +55,12 @@ class PlanResult:
         tk = np.arange(n)
         return float(np.interp(k, tk, self.delta_a_rad)), float(np.interp(k, tk, self.speed_mps))
 
+    def samples(self, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``sample`` at each of the times ``t_s`` (the same values, in one call)."""
+        k = (np.asarray(t_s, dtype=float) - self.t0_s) / self.dt_s
+        tk = np.arange(len(self.delta_a_rad))
+        return np.interp(k, tk, self.delta_a_rad), np.interp(k, tk, self.speed_mps)
+
     @property
     def t_end_s(self) -> float:
         return self.t0_s + self.dt_s * (len(self.delta_a_rad) - 1)

@@ -1,0 +1,88 @@
+"""The acados backend loads each solve's stage data through the solver's C functions directly
+(nmpc_acados._StageIO); the template's per-stage ``set``/``constraints_set``/``get`` are the
+reference: both must give the solver the same data, hence bit-identical plans."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from services.autonomy.nmpc import NmpcPlanner
+from services.autonomy.nmpc_model import NX
+from services.autonomy.planner import PlanRequest
+from world.track import load_track
+
+
+def _acados_available() -> bool:
+    try:
+        import acados  # noqa: F401
+
+        return True
+    except ImportError:
+        return False
+
+
+def _template_load(backend):
+    """The per-stage loading through the template's methods (the backend's former code)."""
+    s, N, p = backend.solver, backend.N, backend.p
+    lim = p.limits
+
+    def load(prob) -> None:
+        for k in range(N + 1):
+            third = prob.dist_req_m if backend.free_t else prob.u_c_mps
+            s.set(k, "p", np.concatenate([prob.refs[k], [prob.t_p_s, prob.prog_off_m, third]]))
+            xg = prob.x_guess[k]
+            if backend.free_t:
+                xg = np.concatenate([xg, [prob.t_p_s]])
+            s.set(k, "x", xg)
+            if k < N:
+                s.set(k, "u", prob.u_guess[k])
+            if k > 0:
+                lb = [-lim.delta_max_rad, lim.u_min_mps]
+                ub = [lim.delta_max_rad, float(prob.u_ub[k])]
+                if backend.free_t:
+                    lb.append(p.horizon.t_min_s)
+                    ub.append(p.horizon.t_max_s)
+                s.constraints_set(k, "lbx", np.array(lb))
+                s.constraints_set(k, "ubx", np.array(ub))
+        s.constraints_set(0, "lbx", prob.x0)
+        s.constraints_set(0, "ubx", prob.x0)
+
+    def solution():
+        xs = np.array([s.get(k, "x") for k in range(N + 1)])
+        us = np.array([s.get(k, "u") for k in range(N)])
+        return xs, us
+
+    return load, solution
+
+
+@pytest.mark.skipif(not _acados_available(), reason="comma-deps-acados not installed")
+@pytest.mark.parametrize("cost", ["exp1", "exp3-5"])
+def test_stage_io_gives_the_plans_of_the_template_setters(cost):
+    tr = load_track("1", obstacles=False)
+    fast = NmpcPlanner(tr, 0.0, backend="acados", cost=cost)
+    ref = NmpcPlanner(tr, 0.0, backend="acados", cost=cost)
+    load, solution = _template_load(ref.backend)
+    ref.backend._load = load
+    ref.backend._io.solution = solution
+    loaded = []
+    orig = fast.backend._load
+
+    def spy(prob) -> None:
+        orig(prob)
+        loaded.append(prob)
+
+    fast.backend._load = spy
+    for k, (s, u, vmax) in enumerate(
+        [(150.0, 12.0, 22.5), (162.0, 12.3, 22.5), (175.0, 12.6, 14.0)]
+    ):
+        x, y, psi, _ = tr.at(s)
+        req = PlanRequest(0.5 * k, x, y, psi + 0.01 * k, u, 0.05 * k, 0.0, 0.0, 0.01, s, vmax)
+        a, b = fast.plan(req), ref.plan(req)
+        assert a.status == b.status == "ok"
+        assert np.array_equal(a.delta_a_rad, b.delta_a_rad)
+        assert np.array_equal(a.speed_mps, b.speed_mps)
+        assert a.cost == b.cost and a.iterations == b.iterations
+        assert np.array_equal(fast.last_solve.x, ref.last_solve.x)
+        assert fast.last_solve.x.shape[1] == NX
+    assert loaded  # the fast path was the one taken
