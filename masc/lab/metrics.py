@@ -448,10 +448,12 @@ def compute_metrics(
     obstacles_s: Iterable[float] | None = None,
     track_length_m: float | None = None,
     stage: StageDefinition = StageDefinition(),
+    records: Iterable[tuple[str, bytes, int]] | None = None,
 ) -> dict[str, Any]:
     """Metrics of one trial log; obstacle stations and track length from its metadata unless
-    given."""
-    metrics, _ = compute_trace(path, obstacles_s, track_length_m, stage)
+    given. ``records``: the log's METRIC_TOPICS records as its writer kept them
+    (``TrialLogWriter(keep=METRIC_TOPICS).kept``), decoded instead of read back from the file."""
+    metrics, _ = compute_trace(path, obstacles_s, track_length_m, stage, records)
     return metrics
 
 
@@ -460,14 +462,20 @@ def compute_trace(
     obstacles_s: Iterable[float] | None = None,
     track_length_m: float | None = None,
     stage: StageDefinition = StageDefinition(),
+    records: Iterable[tuple[str, bytes, int]] | None = None,
 ) -> tuple[dict[str, Any], StageTrace]:
-    """Metrics and the labelled 100 Hz trace of one trial log."""
+    """Metrics and the labelled 100 Hz trace of one trial log (``records``: compute_metrics)."""
     if obstacles_s is None:
         obstacles_s, md_length = log_geometry(path)
         if track_length_m is None:
             track_length_m = md_length
+    messages = (
+        mcaplog.read_log(path, topics=METRIC_TOPICS)
+        if records is None
+        else mcaplog.decode_records(r for r in records if r[0] in METRIC_TOPICS)
+    )
     return metrics_and_trace(
-        mcaplog.read_log(path, topics=METRIC_TOPICS),
+        messages,
         obstacles_s,
         track_length_m,
         stage,

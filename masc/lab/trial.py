@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from masc.lab.metrics import compute_metrics
+from masc.lab.metrics import METRIC_TOPICS, compute_metrics
 from masc.lab.processes import PROCESSES, build_cores
 from masc.runtime.bus import Bus, free_port, open_session
 from masc.runtime.inprocess import InProcessRunner
@@ -51,14 +51,25 @@ class TrialResult:
         return self.sim_s / self.wall_s if self.wall_s > 0 else float("inf")
 
 
-def _writer(cfg: TrialConfig, out: Path, compressed: bool = False) -> TrialLogWriter:
+def _writer(
+    cfg: TrialConfig, out: Path, compressed: bool = False, keep: tuple[str, ...] = ()
+) -> TrialLogWriter:
     tr = load_track(cfg.track, cfg.obstacles, cfg.obstacle_count)
     md = trial_metadata(cfg, tr.obstacles_s, tr.length_m)
-    return TrialLogWriter(out / "trial.mcap", md, compressed=compressed)
+    return TrialLogWriter(out / "trial.mcap", md, compressed=compressed, keep=keep)
 
 
-def _finish(out: Path, cfg: TrialConfig, wall: float, sim: float, stopped: str) -> TrialResult:
-    metrics = compute_metrics(out / "trial.mcap")
+def _finish(
+    out: Path,
+    cfg: TrialConfig,
+    wall: float,
+    sim: float,
+    stopped: str,
+    records: list[tuple[str, bytes, int]] | None = None,
+) -> TrialResult:
+    """Metrics of the finished log (``records``: its metric records as written, decoded in
+    memory rather than read back: the same messages, the same values)."""
+    metrics = compute_metrics(out / "trial.mcap", records=records)
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     return TrialResult(out, metrics, wall, sim, stopped)
 
@@ -74,7 +85,7 @@ def run_inprocess(
     cores = cores if cores is not None else build_cores(cfg)
     t0 = time.perf_counter()
     # in-process runs are deterministic (re-runnable), so their logs are compressed
-    with _writer(cfg, out, compressed=True) as log:
+    with _writer(cfg, out, compressed=True, keep=METRIC_TOPICS) as log:
 
         def sink(key: str, msg: Message, t_ns: int) -> None:
             if TOPICS[key].logged:
@@ -82,7 +93,7 @@ def run_inprocess(
 
         res = InProcessRunner(cores, cfg.trial_id, BASE_DT_S, sink).run(cfg.max_time_s, progress)
     wall = time.perf_counter() - t0
-    result = _finish(out, cfg, wall, res.t_end_s, res.stopped_by)
+    result = _finish(out, cfg, wall, res.t_end_s, res.stopped_by, log.kept)
     result.cores = cores
     return result
 

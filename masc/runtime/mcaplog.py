@@ -148,18 +148,26 @@ class TrialLogWriter:
         flush_interval_ns: int = FLUSH_INTERVAL_NS,
         fsync: bool = False,
         compressed: bool = False,
+        keep: Iterable[str] = (),
     ) -> None:
         """``compressed=True`` writes zstd-compressed chunks of at most COMPRESSED_CHUNK_BYTES
         (about 10x smaller; a crash loses the open chunk): for in-process and in-silico runs,
-        which can be re-run deterministically. Live trials keep the unchunked crash-safe form.
+        which can be re-run deterministically. A chunk is written when it is full, not at every
+        flush interval (a flush ends the chunk in progress: 100 ms chunks compress worse and
+        cost their index records per channel). Live trials keep the unchunked crash-safe form.
         ``fsync=True`` pushes the file to disk at every flush and at the end.
+        ``keep``: keys whose records (key, payload, log time) are also kept in ``kept``, in
+        file order, for a reader in this process (``decode_records``) instead of a re-read.
 
         The file is created exclusively: an existing log is never overwritten
         (FileExistsError)."""
         check_metadata(metadata)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._flush_interval_ns = int(flush_interval_ns)
+        self._flush_interval_ns = int(flush_interval_ns) if not compressed else None
+        self._keep = frozenset(keep)
+        #: the records of the ``keep`` keys written so far: (key, payload, log_time_ns)
+        self.kept: list[tuple[str, bytes, int]] = []
         self._fsync = fsync
         self._stream: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - closed in close()
         if compressed:
@@ -217,14 +225,19 @@ class TrialLogWriter:
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise ValueError("log_time_ns must be >= 0")
+        data = encode(msg)
         self._writer.add_message(
             channel_id=self._channel(key),
             log_time=log_time_ns,
-            data=encode(msg),
+            data=data,
             publish_time=msg.header.t_mono_ns,
             sequence=msg.header.seq & 0xFFFFFFFF,  # MCAP sequence is uint32
         )
         self.count += 1
+        if key in self._keep:
+            self.kept.append((key, data, log_time_ns))
+        if self._flush_interval_ns is None:
+            return  # chunked: each chunk is written when full
         if self._last_flush_log_ns is None:
             self._last_flush_log_ns = log_time_ns
         now = time.monotonic()
@@ -387,22 +400,46 @@ def read_log(
             except (McapError, struct.error, ValueError, EOFError) as exc:
                 scan.error = f"{type(exc).__name__}: {exc}"
                 break
-            key = channel.topic
-            spec = schemas.TOPICS.get(key)
-            if spec is None:
-                if strict:
-                    raise KeyError(f"unknown topic {key!r} in {path}")
-                scan.unknown_topics[key] = scan.unknown_topics.get(key, 0) + 1
-                continue
-            try:
-                msg = spec.type.model_validate_json(record.data)
-            except ValidationError:
-                if strict:
-                    raise
-                scan.invalid[key] = scan.invalid.get(key, 0) + 1
-                continue
-            scan.counts[key] = scan.counts.get(key, 0) + 1
-            yield key, msg, record.log_time
+            msg = _decoded(channel.topic, record.data, scan, strict, path)
+            if msg is not None:
+                yield channel.topic, msg, record.log_time
+
+
+def _decoded(
+    key: str, data: bytes, scan: LogScan, strict: bool, where: object
+) -> schemas.Message | None:
+    """One record's message, validated; None (counted in ``scan``) for an unknown key or an
+    invalid payload (``strict``: raise instead)."""
+    spec = schemas.TOPICS.get(key)
+    if spec is None:
+        if strict:
+            raise KeyError(f"unknown topic {key!r} in {where}")
+        scan.unknown_topics[key] = scan.unknown_topics.get(key, 0) + 1
+        return None
+    try:
+        msg = spec.type.model_validate_json(data)
+    except ValidationError:
+        if strict:
+            raise
+        scan.invalid[key] = scan.invalid.get(key, 0) + 1
+        return None
+    scan.counts[key] = scan.counts.get(key, 0) + 1
+    return msg
+
+
+def decode_records(
+    records: Iterable[tuple[str, bytes, int]],
+    *,
+    strict: bool = False,
+    scan: LogScan | None = None,
+) -> Iterator[tuple[str, schemas.Message, int]]:
+    """``read_log`` of records already in memory (``TrialLogWriter.kept``): the same
+    ``(key, message, log_time_ns)``, validated the same way, without reading the file back."""
+    scan = scan if scan is not None else LogScan()
+    for key, data, log_time_ns in records:
+        msg = _decoded(key, data, scan, strict, "records")
+        if msg is not None:
+            yield key, msg, log_time_ns
 
 
 __all__ = [
@@ -413,6 +450,7 @@ __all__ = [
     "LogScan",
     "TrialLogWriter",
     "check_metadata",
+    "decode_records",
     "is_finished",
     "read_log",
     "read_metadata",

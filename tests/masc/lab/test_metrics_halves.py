@@ -54,3 +54,33 @@ def test_trials_csv_of_experiment_2_has_the_per_level_columns():
     assert len(part_metric_keys()) == 2 * len(PART_METRIC_KEYS)
     cols3 = Session(load_study("exp3"), "sub-01", 0).trial_columns()
     assert not set(part_metric_keys()) & set(cols3)
+
+
+def test_in_memory_metrics_equal_the_metrics_of_the_log_read_back(halves, tmp_path):
+    """run_inprocess scores the records its writer kept; the MCAP re-read (the path of recorded
+    trials) must give the same values, and so must the trace both compute."""
+    import dataclasses
+
+    import numpy as np
+
+    from masc.lab.metrics import METRIC_TOPICS
+    from masc.runtime.mcaplog import TrialLogWriter, read_log, read_metadata
+
+    res, reread, _ = halves
+    assert res.metrics == reread
+    # the same comparison on a log written here, with the writer's records at hand
+    md = read_metadata(res.out_dir / "trial.mcap")
+    md.pop("log_format_version", None)
+    with TrialLogWriter(tmp_path / "copy.mcap", md, compressed=True, keep=METRIC_TOPICS) as log:
+        for key, msg, t_ns in read_log(res.out_dir / "trial.mcap", strict=True):
+            log.write(key, msg, t_ns)
+    assert log.kept and {k for k, _, _ in log.kept} <= set(METRIC_TOPICS)
+    m_mem, tr_mem = compute_trace(tmp_path / "copy.mcap", records=log.kept)
+    m_file, tr_file = compute_trace(tmp_path / "copy.mcap")
+    assert m_mem == m_file == reread
+    for f in dataclasses.fields(tr_file):
+        a, b = getattr(tr_mem, f.name), getattr(tr_file, f.name)
+        if isinstance(b, np.ndarray):
+            assert np.array_equal(a, b, equal_nan=True), f.name
+        else:
+            assert a == b, f.name

@@ -47,6 +47,29 @@ def test_round_trip_every_topic(tmp_path: Path) -> None:
     assert md["participant"] == "sub-07" and md["log_format_version"] == mcaplog.LOG_FORMAT_VERSION
 
 
+def test_kept_records_decode_as_the_log_reads_back(tmp_path: Path) -> None:
+    """``keep``: the writer holds those keys' records; ``decode_records`` gives what
+    ``read_log(topics=...)`` gives from the file, also for a compressed log written in
+    whole chunks (no flush at every interval)."""
+    keep = ("vehicle/state", "wheel/state", "vehicle/event")
+    for compressed in (False, True):
+        path = tmp_path / f"trial-{compressed}.mcap"
+        with mcaplog.TrialLogWriter(path, MD, compressed=compressed, keep=keep) as log:
+            for i in range(1, 301):
+                for key in schemas.TOPICS:
+                    log.write(key, sample_message(key, i, 0.01 * i), 10_000_000 * i)
+        assert [k for k, _, _ in log.kept] == [k for k in schemas.TOPICS if k in keep] * 300
+        scan = mcaplog.LogScan()
+        mem = list(mcaplog.decode_records(log.kept, scan=scan))
+        assert mem == list(mcaplog.read_log(path, topics=keep))
+        assert scan.counts == {k: 300 for k in keep} and not scan.invalid
+        if compressed:
+            with path.open("rb") as fh:
+                summary = make_reader(fh).get_summary()
+            assert summary is not None
+            assert len(summary.chunk_indexes) < 300 * 0.01 / 0.1  # fewer than one per 100 ms
+
+
 def test_channels_schemas_and_times_in_file(tmp_path: Path) -> None:
     path = tmp_path / "trial.mcap"
     written = _write_all_topics(path, n=2)
