@@ -40,6 +40,10 @@ class Track:
     y: np.ndarray = field(init=False, repr=False)
     psi: np.ndarray = field(init=False, repr=False)
     kappa: np.ndarray = field(init=False, repr=False)
+    #: the samples as Python floats, for the scalar arithmetic of `project` (the same doubles)
+    _pts: tuple[list[float], list[float], list[float], list[float]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         total = sum(seg.length_m for seg in self.segments)
@@ -57,6 +61,7 @@ class Track:
         x = np.concatenate([[0.0], np.cumsum(np.cos(pm) * ds)])
         y = np.concatenate([[0.0], np.cumsum(np.sin(pm) * ds)])
         self.s, self.x, self.y, self.psi, self.kappa = s, x, y, psi, kappa
+        self._pts = (s.tolist(), x.tolist(), y.tolist(), psi.tolist())
 
     @property
     def length_m(self) -> float:
@@ -92,21 +97,24 @@ class Track:
         dx = self.x[lo:hi] - x
         dy = self.y[lo:hi] - y
         i = lo + int(np.argmin(dx * dx + dy * dy))
-        # refine on both neighbouring segments and keep the closer foot point
+        # refine on both neighbouring segments and keep the closer foot point (Python floats:
+        # the same double arithmetic as on numpy scalars, without their per-operation cost)
+        ss, xs, ys, ps = self._pts
+        x, y = float(x), float(y)
         best: tuple[float, float, float, float] | None = None
         for a in (i - 1, i):
             b = a + 1
-            if a < 0 or b >= len(self.s):
+            if a < 0 or b >= len(ss):
                 continue
-            ex, ey = self.x[b] - self.x[a], self.y[b] - self.y[a]
+            ex, ey = xs[b] - xs[a], ys[b] - ys[a]
             seg2 = ex * ex + ey * ey
-            t = ((x - self.x[a]) * ex + (y - self.y[a]) * ey) / seg2 if seg2 > 0 else 0.0
+            t = ((x - xs[a]) * ex + (y - ys[a]) * ey) / seg2 if seg2 > 0 else 0.0
             t = min(max(t, 0.0), 1.0)
-            px, py = self.x[a] + t * ex, self.y[a] + t * ey
+            px, py = xs[a] + t * ex, ys[a] + t * ey
             d2 = (x - px) ** 2 + (y - py) ** 2
             if best is None or d2 < best[0]:
-                s_ = float(self.s[a] + t * (self.s[b] - self.s[a]))
-                psi = float(self.psi[a] + t * (self.psi[b] - self.psi[a]))
+                s_ = ss[a] + t * (ss[b] - ss[a])
+                psi = ps[a] + t * (ps[b] - ps[a])
                 lat = (x - px) * -math.sin(psi) + (y - py) * math.cos(psi)
                 best = (d2, s_, float(lat), psi)
         assert best is not None

@@ -387,6 +387,25 @@ class NmpcPlanner:
         den = 1.0 - self.bias_m * kappa
         return np.array([xo, yo, math.cos(psi), math.sin(psi), kappa / den if den > 0.1 else 0.0])
 
+    def _refs_at(self, stations: np.ndarray) -> np.ndarray:
+        """``_ref_at`` of each station, rows (N+1, NREF): the centre line interpolated at all
+        of them in one call per quantity (np.interp gives each element as its scalar call)."""
+        tr = self.track
+        sc = np.clip(np.asarray(stations, dtype=float), 0.0, tr.length_m)
+        b = self.bias_m
+        out = np.empty((len(sc), NREF))
+        cols = (np.interp(sc, tr.s, q).tolist() for q in (tr.x, tr.y, tr.psi, tr.kappa))
+        for k, (x, y, psi, kappa) in enumerate(zip(*cols, strict=True)):
+            den = 1.0 - b * kappa
+            out[k] = (
+                x - b * math.sin(psi),
+                y + b * math.cos(psi),
+                math.cos(psi),
+                math.sin(psi),
+                kappa / den if den > 0.1 else 0.0,
+            )
+        return out
+
     def _stations(self, xy: np.ndarray, s0: float) -> np.ndarray:
         out = np.empty(len(xy))
         hint = s0
@@ -533,7 +552,7 @@ class NmpcPlanner:
             t_p = float(np.clip(self._last["tp"], p.horizon.t_min_s, p.horizon.t_max_s))
             X, U, warm, shift = self._guess(req.t_s, x0, t_p, s0)
         stations = self._stations(X[:, :2], s0)
-        refs = np.array([self._ref_at(s) for s in stations])
+        refs = self._refs_at(stations)
         h = t_p / N
         u_ub = self._speed_ub(x0, h * np.arange(N + 1), req.speed_max_mps)
         # exp1 needs the horizon distance to be reachable within t_max under the bound
@@ -592,7 +611,7 @@ class NmpcPlanner:
             Xs[:, IX] += ox
             Xs[:, IY] += oy
             st2 = self._stations(Xs[:, :2], s0)
-            ref2 = np.array([self._ref_at(v) for v in st2])
+            ref2 = self._refs_at(st2)
             ref2[:, 0] -= ox
             ref2[:, 1] -= oy
             prev = out

@@ -46,3 +46,17 @@ def test_samples_are_the_samples_one_by_one():
     ts = 1.0 + np.array([-0.1, 0.0, 0.013, 0.3, 0.58, 0.7])
     d, u = plan.samples(ts)
     assert [(float(a), float(b)) for a, b in zip(d, u, strict=True)] == [plan.sample(t) for t in ts]
+
+
+def test_references_in_one_call_are_the_references_one_by_one():
+    from services.autonomy.nmpc import NmpcPlanner
+    from world.track import load_track
+
+    tr = load_track("2", obstacles=False)
+    rng = np.random.default_rng(3)
+    for bias in (0.0, 0.7, -1.5):
+        pl = NmpcPlanner(tr, bias, backend="ipopt")
+        st = np.maximum.accumulate(rng.uniform(-5.0, tr.length_m + 5.0, 41))
+        st[:3] = (-1.0, 0.0, 0.0)  # clamped at the start too
+        rows = pl._refs_at(st)
+        assert np.array_equal(rows, np.array([pl._ref_at(s) for s in st]))
