@@ -30,8 +30,9 @@ from types import TracebackType
 from typing import IO, Any
 
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Channel, Footer, Metadata, Schema
+from mcap.records import Channel, Footer, MessageIndex, Metadata, Schema
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -130,6 +131,57 @@ def trial_metadata(
 #: Chunk size of compressed logs (uncompressed bytes; about a second of a full trial's topics).
 COMPRESSED_CHUNK_BYTES = 256 * 1024
 
+#: A Message record's opcode, length and fixed fields (MCAP spec: channel id u16, sequence u32,
+#: log time u64, publish time u64), little-endian; the payload follows.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class _ChunkedWriter(Writer):
+    """``mcap.Writer`` (chunked) whose ``add_message`` appends the Message record to the open
+    chunk in one ``struct`` call, with the same bookkeeping as the library's (statistics, the
+    chunk's time range and message index) and the same bytes: the library builds the record
+    field by field, a dozen calls a message. Everything else (chunks, compression, indexes,
+    summary) is the library's own; tests/masc/runtime/test_mcaplog_format.py checks that a file
+    written through it is byte for byte the library's."""
+
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
+    ) -> None:
+        st = self._Writer__statistics  # type: ignore[attr-defined]
+        if st.message_count == 0:
+            st.message_start_time = log_time
+        else:
+            st.message_start_time = min(log_time, st.message_start_time)
+        st.message_end_time = max(log_time, st.message_end_time)
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        cb = self._Writer__chunk_builder  # type: ignore[attr-defined]
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        else:
+            cb.message_start_time = min(cb.message_start_time, log_time)
+        cb.message_end_time = max(cb.message_end_time, log_time)
+        index = cb.message_indices.get(channel_id)
+        if index is None:
+            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buf = cb.record_writer._buffer
+        index.records.append((log_time, buf.tell()))
+        cb.num_messages += 1
+        buf.write(
+            _MESSAGE_HEAD.pack(
+                Opcode.MESSAGE,
+                _MESSAGE_FIXED + len(data),
+                channel_id,
+                sequence,
+                log_time,
+                publish_time,
+            )
+        )
+        buf.write(data)
+        if buf.tell() > self._Writer__chunk_size:  # type: ignore[attr-defined]
+            self._Writer__finalize_chunk()  # type: ignore[attr-defined]
+
 
 class TrialLogWriter:
     """Writes one trial's MCAP log; use as a context manager so the file is always finished.
@@ -170,8 +222,9 @@ class TrialLogWriter:
         self.kept: list[tuple[str, bytes, int]] = []
         self._fsync = fsync
         self._stream: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - closed in close()
+        self._writer: Writer
         if compressed:
-            self._writer = Writer(
+            self._writer = _ChunkedWriter(
                 self._stream,
                 use_chunking=True,
                 chunk_size=COMPRESSED_CHUNK_BYTES,

@@ -70,6 +70,39 @@ def test_kept_records_decode_as_the_log_reads_back(tmp_path: Path) -> None:
             assert len(summary.chunk_indexes) < 300 * 0.01 / 0.1  # fewer than one per 100 ms
 
 
+def test_chunked_writer_writes_the_bytes_of_the_library_writer(tmp_path: Path) -> None:
+    """The compressed logs' writer packs each Message record itself: the file must be byte for
+    byte what mcap.Writer writes for the same calls (records, chunks, indexes, summary)."""
+    import io
+
+    from mcap.writer import CompressionType, Writer
+
+    from schemas.codec import encode
+
+    outs = []
+    for cls in (Writer, mcaplog._ChunkedWriter):
+        buf = io.BytesIO()
+        w = cls(buf, use_chunking=True, chunk_size=64 * 1024, compression=CompressionType.ZSTD)
+        w.start(profile="masc", library="test")
+        w.add_metadata("trial", {"a": "1"})
+        ids = {}
+        for key in schemas.TOPICS:
+            sid = w.register_schema(name=key, encoding="jsonschema", data=b"{}")
+            ids[key] = w.register_channel(topic=key, message_encoding="json", schema_id=sid)
+        for i in range(1, 400):
+            for key in schemas.TOPICS:
+                msg = sample_message(key, i, 0.01 * i)
+                # log times out of order now and then, sequence numbers up to the u32 bound
+                lt = 10_000_000 * i - (5_000_000 if i % 7 == 0 else 0)
+                w.add_message(ids[key], lt, encode(msg), msg.header.t_mono_ns, (i * 977) % 2**32)
+            if i % 150 == 0:
+                w.flush()
+        w.finish()
+        outs.append(buf.getvalue())
+    assert len(outs[0]) > 4 * 64 * 1024 / 10  # several chunks
+    assert outs[0] == outs[1]
+
+
 def test_channels_schemas_and_times_in_file(tmp_path: Path) -> None:
     path = tmp_path / "trial.mcap"
     written = _write_all_topics(path, n=2)
