@@ -9,6 +9,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 from collections.abc import Callable
@@ -83,17 +84,26 @@ def run_inprocess(
     """In-process trial; `cores` may be given (e.g. a participant carried across trials)."""
     out.mkdir(parents=True, exist_ok=True)
     cores = cores if cores is not None else build_cores(cfg)
-    t0 = time.perf_counter()
-    # in-process runs are deterministic (re-runnable), so their logs are compressed
-    with _writer(cfg, out, compressed=True, keep=METRIC_TOPICS) as log:
+    # Everything alive now (modules, trained models, tracks, the cores) outlives the trial: out
+    # of the cyclic collector's sight while it runs, a full collection scans only the trial's
+    # own objects (two such scans of the imported libraries cost about 0.3 s a trial). Unfrozen
+    # after it, so whatever of it becomes garbage later is collected as before.
+    gc.freeze()
+    try:
+        t0 = time.perf_counter()
+        # in-process runs are deterministic (re-runnable), so their logs are compressed
+        with _writer(cfg, out, compressed=True, keep=METRIC_TOPICS) as log:
 
-        def sink(key: str, msg: Message, t_ns: int) -> None:
-            if TOPICS[key].logged:
-                log.write(key, msg, t_ns)
+            def sink(key: str, msg: Message, t_ns: int) -> None:
+                if TOPICS[key].logged:
+                    log.write(key, msg, t_ns)
 
-        res = InProcessRunner(cores, cfg.trial_id, BASE_DT_S, sink).run(cfg.max_time_s, progress)
-    wall = time.perf_counter() - t0
-    result = _finish(out, cfg, wall, res.t_end_s, res.stopped_by, log.kept)
+            runner = InProcessRunner(cores, cfg.trial_id, BASE_DT_S, sink)
+            res = runner.run(cfg.max_time_s, progress)
+        wall = time.perf_counter() - t0
+        result = _finish(out, cfg, wall, res.t_end_s, res.stopped_by, log.kept)
+    finally:
+        gc.unfreeze()
     result.cores = cores
     return result
 

@@ -84,3 +84,29 @@ def test_in_memory_metrics_equal_the_metrics_of_the_log_read_back(halves, tmp_pa
             assert np.array_equal(a, b, equal_nan=True), f.name
         else:
             assert a == b, f.name
+
+
+def test_the_objects_alive_before_a_trial_are_frozen_for_its_duration_only(tmp_path):
+    import gc
+
+    from masc.lab.processes import build_cores
+    from masc.runtime.core import Core
+
+    class Probe(Core):
+        name = "gc_probe"
+        period_s = 0.01
+        inputs = ()
+        outputs = ()
+
+        def __init__(self) -> None:
+            self.frozen: list[int] = []
+
+        def step(self, t_s, inp):
+            self.frozen.append(gc.get_freeze_count())
+            return []
+
+    cfg = TrialConfig(driver="hands-off", autonomy="geometric", max_time_s=1.0)
+    probe = Probe()
+    run_inprocess(cfg, tmp_path / "t", cores=[*build_cores(cfg), probe])
+    assert probe.frozen and min(probe.frozen) > 1000  # the modules, the cores, the track
+    assert gc.get_freeze_count() == 0
