@@ -230,8 +230,21 @@ class FeatureSVM:
         assert self._fast is not None
         mean, scale, sv, coef, bg = self._fast
         Z = (np.atleast_2d(X) - mean) / scale
-        d2 = np.sum(Z * Z, axis=1)[:, None] + np.sum(sv * sv, axis=1)[None, :] - 2.0 * Z @ sv.T
+        d2 = np.sum(Z * Z, axis=1)[:, None] + self._sv_sq()[None, :] - 2.0 * Z @ sv.T
         return np.exp(-bg[1] * np.maximum(d2, 0.0)) @ coef + bg[0]
+
+    def _sv_sq(self) -> np.ndarray:
+        """|sv_i|^2 of the support vectors, computed once (on first use: bundles saved before
+        it was kept load without it) instead of at every window."""
+        sq = self.__dict__.get("_sv_sq_cache")
+        if sq is None:
+            assert self._fast is not None
+            sv = self._fast[2]
+            sq = self.__dict__["_sv_sq_cache"] = np.sum(sv * sv, axis=1)
+        return sq
+
+    def __getstate__(self) -> dict[str, Any]:
+        return {k: v for k, v in self.__dict__.items() if k != "_sv_sq_cache"}  # derived
 
     def score(self, x: np.ndarray) -> float:
         return float(self.score_many(x)[0])

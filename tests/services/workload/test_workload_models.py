@@ -58,6 +58,26 @@ def test_svm_separates_blobs_and_fast_path_matches(mp):
     np.testing.assert_allclose(s, svm.pipe.decision_function(Xt), rtol=1e-9, atol=1e-9)
 
 
+def test_svm_support_vector_norms_kept_give_the_per_window_values(mp):
+    """|sv|^2 is computed once: scores equal the formula evaluated afresh, bit for bit, also
+    for a model unpickled without the kept norms (a bundle saved before they were kept)."""
+    import pickle
+
+    rng = np.random.default_rng(2)
+    X = np.vstack([rng.normal(0, 1, (150, 4)), rng.normal(2.0, 1, (150, 4))])
+    svm = FeatureSVM(mp).fit(X, np.r_[np.zeros(150), np.ones(150)].astype(int))
+    mean, scale, sv, coef, bg = svm._fast
+    for x in rng.normal(1.0, 1.5, (50, 4)):
+        z = (np.atleast_2d(x) - mean) / scale
+        d2 = np.sum(z * z, axis=1)[:, None] + np.sum(sv * sv, axis=1)[None, :] - 2.0 * z @ sv.T
+        ref = float((np.exp(-bg[1] * np.maximum(d2, 0.0)) @ coef + bg[0])[0])
+        assert svm.score(x) == ref
+    assert "_sv_sq_cache" in svm.__dict__
+    again = pickle.loads(pickle.dumps(svm))
+    assert "_sv_sq_cache" not in again.__dict__
+    assert again.score(X[0]) == svm.score(X[0])
+
+
 @pytest.mark.parametrize("cov", ["full", "diag"])
 def test_gmm_separates_trajectories_and_fast_path_matches(mp, cov):
     mp = mp.model_copy(update={"gmm_covariance": cov})
