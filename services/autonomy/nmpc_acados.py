@@ -147,24 +147,29 @@ class _StageIO:
                 if int(d[0]) != nbx[min(k, 1)]:
                     raise RuntimeError(f"acados stage {k}: {field.decode()} has {d[0]} entries")
 
-    def set_params(self, k: int, v: np.ndarray) -> None:
-        if self._params(self._capsule, k, v.ctypes.data, v.shape[0]) != 0:
+    # The values are passed as addresses into C-contiguous float64 arrays the caller holds
+    # (``ndarray.ctypes.data`` costs about 1 us a call: taken once per array, rows by offset).
+
+    def set_params(self, k: int, ptr: int, n: int) -> None:
+        if self._params(self._capsule, k, ptr, n) != 0:
             raise RuntimeError(f"acados: setting the parameters of stage {k} failed")
 
-    def set_out(self, k: int, field: bytes, v: np.ndarray) -> None:
-        self._out_set(self._cfg, self._dims, self._out, k, field, v.ctypes.data)
+    def set_out(self, k: int, field: bytes, ptr: int) -> None:
+        self._out_set(self._cfg, self._dims, self._out, k, field, ptr)
 
-    def set_bounds(self, k: int, field: bytes, v: np.ndarray) -> None:
-        self._con_set(self._cfg, self._dims, self._in, k, field, v.ctypes.data)
+    def set_bounds(self, k: int, field: bytes, ptr: int) -> None:
+        self._con_set(self._cfg, self._dims, self._in, k, field, ptr)
 
     def solution(self) -> tuple[np.ndarray, np.ndarray]:
         """The primal solution: states (N+1, nx) and controls (N, nu)."""
         xs = np.zeros((self.N + 1, self.nx))
         us = np.zeros((self.N, self.nu))
+        px, pu = xs.ctypes.data, us.ctypes.data
+        sx, su = xs.strides[0], us.strides[0]
         for k in range(self.N + 1):
-            self._out_get(self._cfg, self._dims, self._out, k, b"x", xs[k].ctypes.data)
+            self._out_get(self._cfg, self._dims, self._out, k, b"x", px + k * sx)
             if k < self.N:
-                self._out_get(self._cfg, self._dims, self._out, k, b"u", us[k].ctypes.data)
+                self._out_get(self._cfg, self._dims, self._out, k, b"u", pu + k * su)
         return xs, us
 
 
@@ -329,17 +334,24 @@ class AcadosBackend:
         if self.free_t:
             lb[:, 2], ub[:, 2] = p.horizon.t_min_s, p.horizon.t_max_s
         ug = np.ascontiguousarray(prob.u_guess, dtype=float)
-        for k in range(N + 1):
-            io.set_params(k, par[k])
-            io.set_out(k, b"x", xg[k])
-            if k < N:
-                io.set_out(k, b"u", ug[k])
-            if k > 0:
-                io.set_bounds(k, b"lbx", lb[k])
-                io.set_bounds(k, b"ubx", ub[k])
         x0 = np.ascontiguousarray(prob.x0, dtype=float)
-        io.set_bounds(0, b"lbx", x0)
-        io.set_bounds(0, b"ubx", x0)
+        if ug.shape != (N, io.nu) or x0.shape != (NX,):
+            raise ValueError(f"acados: guess {ug.shape} or state {x0.shape} of the wrong shape")
+        arrays = (par, xg, ug, lb, ub)
+        (pp, px, pu, pl, ph), (sp, sx, su, sl, sh) = (
+            tuple(a.ctypes.data for a in arrays),
+            tuple(a.strides[0] for a in arrays),
+        )
+        for k in range(N + 1):
+            io.set_params(k, pp + k * sp, NP)
+            io.set_out(k, b"x", px + k * sx)
+            if k < N:
+                io.set_out(k, b"u", pu + k * su)
+            if k > 0:
+                io.set_bounds(k, b"lbx", pl + k * sl)
+                io.set_bounds(k, b"ubx", ph + k * sh)
+        io.set_bounds(0, b"lbx", x0.ctypes.data)
+        io.set_bounds(0, b"ubx", x0.ctypes.data)
 
     def shift_multipliers(self, lam: dict, shift: int) -> dict:
         return lam  # acados keeps its multipliers in the solver; the primal shift is ours
