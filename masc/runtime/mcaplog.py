@@ -30,8 +30,9 @@ from types import TracebackType
 from typing import IO, Any
 
 from mcap.exceptions import McapError
+from mcap.opcode import Opcode
 from mcap.reader import NonSeekingReader, make_reader
-from mcap.records import Channel, Footer, Metadata, Schema
+from mcap.records import Channel, Footer, MessageIndex, Metadata, Schema
 from mcap.records import Message as McapMessage
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -130,6 +131,57 @@ def trial_metadata(
 #: Chunk size of compressed logs (uncompressed bytes; about a second of a full trial's topics).
 COMPRESSED_CHUNK_BYTES = 256 * 1024
 
+#: A Message record's opcode, length and fixed fields (MCAP spec: channel id u16, sequence u32,
+#: log time u64, publish time u64), little-endian; the payload follows.
+_MESSAGE_HEAD = struct.Struct("<BQHIQQ")
+_MESSAGE_FIXED = 2 + 4 + 8 + 8
+
+
+class _ChunkedWriter(Writer):
+    """``mcap.Writer`` (chunked) whose ``add_message`` appends the Message record to the open
+    chunk in one ``struct`` call, with the same bookkeeping as the library's (statistics, the
+    chunk's time range and message index) and the same bytes: the library builds the record
+    field by field, a dozen calls a message. Everything else (chunks, compression, indexes,
+    summary) is the library's own; tests/masc/runtime/test_mcaplog_format.py checks that a file
+    written through it is byte for byte the library's."""
+
+    def add_message(
+        self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int = 0
+    ) -> None:
+        st = self._Writer__statistics  # type: ignore[attr-defined]
+        if st.message_count == 0:
+            st.message_start_time = log_time
+        else:
+            st.message_start_time = min(log_time, st.message_start_time)
+        st.message_end_time = max(log_time, st.message_end_time)
+        st.channel_message_counts[channel_id] += 1
+        st.message_count += 1
+        cb = self._Writer__chunk_builder  # type: ignore[attr-defined]
+        if cb.num_messages == 0:
+            cb.message_start_time = log_time
+        else:
+            cb.message_start_time = min(cb.message_start_time, log_time)
+        cb.message_end_time = max(cb.message_end_time, log_time)
+        index = cb.message_indices.get(channel_id)
+        if index is None:
+            index = cb.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buf = cb.record_writer._buffer
+        index.records.append((log_time, buf.tell()))
+        cb.num_messages += 1
+        buf.write(
+            _MESSAGE_HEAD.pack(
+                Opcode.MESSAGE,
+                _MESSAGE_FIXED + len(data),
+                channel_id,
+                sequence,
+                log_time,
+                publish_time,
+            )
+        )
+        buf.write(data)
+        if buf.tell() > self._Writer__chunk_size:  # type: ignore[attr-defined]
+            self._Writer__finalize_chunk()  # type: ignore[attr-defined]
+
 
 class TrialLogWriter:
     """Writes one trial's MCAP log; use as a context manager so the file is always finished.
@@ -148,22 +200,31 @@ class TrialLogWriter:
         flush_interval_ns: int = FLUSH_INTERVAL_NS,
         fsync: bool = False,
         compressed: bool = False,
+        keep: Iterable[str] = (),
     ) -> None:
         """``compressed=True`` writes zstd-compressed chunks of at most COMPRESSED_CHUNK_BYTES
         (about 10x smaller; a crash loses the open chunk): for in-process and in-silico runs,
-        which can be re-run deterministically. Live trials keep the unchunked crash-safe form.
+        which can be re-run deterministically. A chunk is written when it is full, not at every
+        flush interval (a flush ends the chunk in progress: 100 ms chunks compress worse and
+        cost their index records per channel). Live trials keep the unchunked crash-safe form.
         ``fsync=True`` pushes the file to disk at every flush and at the end.
+        ``keep``: keys whose records (key, payload, log time) are also kept in ``kept``, in
+        file order, for a reader in this process (``decode_records``) instead of a re-read.
 
         The file is created exclusively: an existing log is never overwritten
         (FileExistsError)."""
         check_metadata(metadata)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._flush_interval_ns = int(flush_interval_ns)
+        self._flush_interval_ns = int(flush_interval_ns) if not compressed else None
+        self._keep = frozenset(keep)
+        #: the records of the ``keep`` keys written so far: (key, payload, log_time_ns)
+        self.kept: list[tuple[str, bytes, int]] = []
         self._fsync = fsync
         self._stream: IO[bytes] = open(self.path, "xb")  # noqa: SIM115 - closed in close()
+        self._writer: Writer
         if compressed:
-            self._writer = Writer(
+            self._writer = _ChunkedWriter(
                 self._stream,
                 use_chunking=True,
                 chunk_size=COMPRESSED_CHUNK_BYTES,
@@ -217,14 +278,19 @@ class TrialLogWriter:
         log_time_ns = int(log_time_ns)
         if log_time_ns < 0:
             raise ValueError("log_time_ns must be >= 0")
+        data = encode(msg)
         self._writer.add_message(
             channel_id=self._channel(key),
             log_time=log_time_ns,
-            data=encode(msg),
+            data=data,
             publish_time=msg.header.t_mono_ns,
             sequence=msg.header.seq & 0xFFFFFFFF,  # MCAP sequence is uint32
         )
         self.count += 1
+        if key in self._keep:
+            self.kept.append((key, data, log_time_ns))
+        if self._flush_interval_ns is None:
+            return  # chunked: each chunk is written when full
         if self._last_flush_log_ns is None:
             self._last_flush_log_ns = log_time_ns
         now = time.monotonic()
@@ -387,22 +453,46 @@ def read_log(
             except (McapError, struct.error, ValueError, EOFError) as exc:
                 scan.error = f"{type(exc).__name__}: {exc}"
                 break
-            key = channel.topic
-            spec = schemas.TOPICS.get(key)
-            if spec is None:
-                if strict:
-                    raise KeyError(f"unknown topic {key!r} in {path}")
-                scan.unknown_topics[key] = scan.unknown_topics.get(key, 0) + 1
-                continue
-            try:
-                msg = spec.type.model_validate_json(record.data)
-            except ValidationError:
-                if strict:
-                    raise
-                scan.invalid[key] = scan.invalid.get(key, 0) + 1
-                continue
-            scan.counts[key] = scan.counts.get(key, 0) + 1
-            yield key, msg, record.log_time
+            msg = _decoded(channel.topic, record.data, scan, strict, path)
+            if msg is not None:
+                yield channel.topic, msg, record.log_time
+
+
+def _decoded(
+    key: str, data: bytes, scan: LogScan, strict: bool, where: object
+) -> schemas.Message | None:
+    """One record's message, validated; None (counted in ``scan``) for an unknown key or an
+    invalid payload (``strict``: raise instead)."""
+    spec = schemas.TOPICS.get(key)
+    if spec is None:
+        if strict:
+            raise KeyError(f"unknown topic {key!r} in {where}")
+        scan.unknown_topics[key] = scan.unknown_topics.get(key, 0) + 1
+        return None
+    try:
+        msg = spec.type.model_validate_json(data)
+    except ValidationError:
+        if strict:
+            raise
+        scan.invalid[key] = scan.invalid.get(key, 0) + 1
+        return None
+    scan.counts[key] = scan.counts.get(key, 0) + 1
+    return msg
+
+
+def decode_records(
+    records: Iterable[tuple[str, bytes, int]],
+    *,
+    strict: bool = False,
+    scan: LogScan | None = None,
+) -> Iterator[tuple[str, schemas.Message, int]]:
+    """``read_log`` of records already in memory (``TrialLogWriter.kept``): the same
+    ``(key, message, log_time_ns)``, validated the same way, without reading the file back."""
+    scan = scan if scan is not None else LogScan()
+    for key, data, log_time_ns in records:
+        msg = _decoded(key, data, scan, strict, "records")
+        if msg is not None:
+            yield key, msg, log_time_ns
 
 
 __all__ = [
@@ -413,6 +503,7 @@ __all__ = [
     "LogScan",
     "TrialLogWriter",
     "check_metadata",
+    "decode_records",
     "is_finished",
     "read_log",
     "read_metadata",
