@@ -379,17 +379,11 @@ class NmpcPlanner:
         self._last = None
 
     # --- reference -----------------------------------------------------------------------------
-    def _ref_at(self, s: float) -> np.ndarray:
-        tr = self.track
-        x, y, psi, kappa = tr.at(s)
-        # Perceived line: the centre line offset by the bias; its curvature is kappa/(1-b kappa).
-        xo, yo = x - self.bias_m * math.sin(psi), y + self.bias_m * math.cos(psi)
-        den = 1.0 - self.bias_m * kappa
-        return np.array([xo, yo, math.cos(psi), math.sin(psi), kappa / den if den > 0.1 else 0.0])
-
     def _refs_at(self, stations: np.ndarray) -> np.ndarray:
-        """``_ref_at`` of each station, rows (N+1, NREF): the centre line interpolated at all
-        of them in one call per quantity (np.interp gives each element as its scalar call)."""
+        """The reference of each station, rows (N+1, NREF): the perceived line, i.e. the centre
+        line offset by the bias (x, y, cos psi, sin psi, its curvature kappa / (1 - b kappa)),
+        interpolated at all of them in one call per quantity (np.interp gives each element as
+        its scalar call, ``Track.at``)."""
         tr = self.track
         sc = np.clip(np.asarray(stations, dtype=float), 0.0, tr.length_m)
         b = self.bias_m
@@ -473,8 +467,9 @@ class NmpcPlanner:
         u = max(float(x0[IU]), 1.0)
         X = np.tile(x0, (N + 1, 1))
         L = self.p.vehicle.la_m + self.p.vehicle.lb_m
+        refs = self._refs_at(s0 + u * (tk - t_s))
         for k in range(1, N + 1):
-            ref = self._ref_at(s0 + u * (tk[k] - t_s))
+            ref = refs[k]
             X[k, IX], X[k, IY] = ref[0], ref[1]
             X[k, IPSI] = x0[IPSI] + wrap_angle(math.atan2(ref[3], ref[2]) - x0[IPSI])
             X[k, IDELTA] = X[k, IDA] = float(np.clip(L * ref[4], -0.5, 0.5))

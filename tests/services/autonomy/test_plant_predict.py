@@ -59,4 +59,17 @@ def test_references_in_one_call_are_the_references_one_by_one():
         st = np.maximum.accumulate(rng.uniform(-5.0, tr.length_m + 5.0, 41))
         st[:3] = (-1.0, 0.0, 0.0)  # clamped at the start too
         rows = pl._refs_at(st)
-        assert np.array_equal(rows, np.array([pl._ref_at(s) for s in st]))
+        assert np.array_equal(rows, np.array([_ref_one_by_one(tr, bias, s) for s in st]))
+
+
+def _ref_one_by_one(tr, b: float, s: float) -> np.ndarray:
+    """The reference of one station as the planner computed it before: Track.at, then the
+    bias offset and the offset line's curvature."""
+    import math
+
+    x, y, psi, kappa = tr.at(s)
+    den = 1.0 - b * kappa
+    return np.array(
+        [x - b * math.sin(psi), y + b * math.cos(psi), math.cos(psi), math.sin(psi),
+         kappa / den if den > 0.1 else 0.0]
+    )  # fmt: skip
