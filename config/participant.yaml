@@ -61,16 +61,19 @@ driver:
   max_road_wheel_rate_radps: 1.0
   # --- neuromuscular arm: tau_h = K (theta_intended - theta) - B theta' + noise ---
   # Arm stiffness on a hand wheel: a few Nm/rad relaxed, up to tens of Nm/rad co-contracted
-  # (Pick & Cole 2006, J Biomech Eng 128:689; Pick & Cole 2008, Vehicle Syst Dyn 46:21). 10 Nm/rad
-  # (an active grip): a softer arm lets the G29's inertia and friction lag the intention so much
-  # that the visual loop oscillates (docs/participant.md "Tuning").
-  arm_stiffness_nm_per_rad: 10.0
+  # (Pick & Cole 2006, J Biomech Eng 128:689; Pick & Cole 2008, Vehicle Syst Dyn 46:21). An active
+  # grip: a softer arm lets the G29's inertia and friction lag the intention so much that the
+  # visual loop oscillates (docs/participant.md "Tuning"). 17 Nm/rad is calibrated: it sets how
+  # much torque the participant holds against the autonomy in lane keeping (people 0.36 Nm in the
+  # calibration condition; 12-24 trials: 10 Nm/rad gave 0.26 Nm, 20 Nm/rad 0.35 Nm with a lane
+  # error of 0.33 m; docs/participant.md "Calibration").
+  arm_stiffness_nm_per_rad: 17.0
   # Co-contraction stiffens the arm under load and time pressure (Pick & Cole 2008): +40% at load 1.
   arm_stiffness_load_gain: 0.4
   # Intrinsic arm damping. The wheel evaluates it with the stiffness at 1 kHz (no delay, see
-  # schemas.HumanTorque): 0.3 Nm s/rad (tuned here) damps the wheel-arm mode at sqrt(K/J) ~ 3 Hz
-  # to zeta ~0.4 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad); 0.12 left it ringing (zeta 0.2);
-  # 0.6 slowed the wheel the NMPC turns so much that its servo model no longer held and the car
+  # schemas.HumanTorque): 0.3 Nm s/rad (tuned here with a 10 Nm/rad arm) damps the wheel-arm
+  # mode at sqrt(K/J) ~ 3 Hz to zeta ~0.4 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad; with the
+  # calibrated 17 Nm/rad: ~3.8 Hz, zeta ~0.3); 0.12 left it ringing (zeta 0.2); 0.6 slowed the wheel the NMPC turns so much that its servo model no longer held and the car
   # weaved (lane error 2.4 m vs 1.0 m with the NMPC, track 2; docs/participant.md).
   arm_damping_nm_s_per_rad: 0.3
   # Muscle excitation and activation dynamics: the arm's equilibrium follows the intended angle
@@ -139,10 +142,15 @@ attention:
   # road until past the obstacle cost one image set per obstacle at 12.5 m/s (a 6.5 s answer
   # window inside a 7 s no-look span), where people answered 91 % of the sets
   # (docs/participant.md "Calibration"). While looking away it knows where the obstacle is from
-  # its last look and the time since (the car's speed from the display).
-  defer_before_lane_change_s: 1.5
+  # its last look and the time since (the car's speed from the display). 1.0 s before the lane
+  # change (calibrated; 1.5 s lost image sets whose window ended in the no-look span).
+  # The lateral tolerance is the margin this 2.18 m wide truck has in a standard 3.5-3.75 m
+  # lane, (3.65 - 2.18) / 2 ~ 0.75 m: participants were told to follow the centre line of a road
+  # much wider than a lane. Calibrated at 0.8 m: 1.5 m let the car drift during glances (lane-
+  # keeping error 0.38 m, people 0.28 m), 0.7 m cost image sets (docs/participant.md).
+  defer_before_lane_change_s: 1.0
   defer_lane_change_share: 0.8
-  defer_lateral_error_m: 1.5
+  defer_lateral_error_m: 0.8
   # Occlusion strategy (Godthelp, Milgram & Blaauw 1984, Hum Factors 26:257): drivers look away
   # only while the time to line crossing (TLC) leaves room for the glance, and look back with a
   # time margin left. Here the "line" is its own lateral tolerance above; a glance starts only
@@ -163,9 +171,10 @@ surveillance:
   motor_time_s: 0.25
   press_hold_s: 0.15
   # Speed-accuracy trade-off (Wickelgren 1977, Acta Psychol 41:67): d'(t) = d'max (1 - exp(-(t -
-  # t0)/tau)) for inspection time t > t0; d'max falls from easy to hard stimuli (assumed ends).
-  dprime_easy: 6.0
-  dprime_hard: 3.5
+  # t0)/tau)) for inspection time t > t0; d'max falls from easy to hard stimuli (ends calibrated:
+  # people answered 91 % of the sets correctly in the calibration condition).
+  dprime_easy: 7.0
+  dprime_hard: 4.5
   sat_intercept_s: 0.15
   sat_tau_s: 0.25
   criterion: 0.0                       # unbiased observer (assumed)

@@ -161,7 +161,7 @@ def test_observer_accuracy_needs_inspection_and_easier_stimuli() -> None:
             [obs.decide(s, d, t, rng) == ("danger" if s else "clear") for s in [True, False] * 300]
         )
 
-    assert acc(0.0, 2.0) > 0.85 > acc(1.0, 0.4)
+    assert acc(0.0, 2.0) > 0.85 > acc(1.0, 0.25)
 
 
 def test_answers_never_depend_on_the_truth_field() -> None:
@@ -377,13 +377,14 @@ def test_looks_away_only_with_time_to_spare_before_leaving_its_lane() -> None:
     f = core.view.percept
     assert f is not None and core.time_to_tolerance_s(f, f.t_s) == math.inf
     assert not core._defer(f, f.t_s)
-    # drifting at 0.04 rad to the road: ~0.9 m/s sideways, 1.5 m to go -> TLC ~1.7 s, less
-    # than a glance at this speed plus the margin
-    core = looked(0.04)
+    # drifting sideways at the angle that reaches its tolerance in ~1.7 s: less than a glance
+    # at this speed plus the margin
+    dpsi = math.asin(a.defer_lateral_error_m / (u * 1.7))
+    core = looked(dpsi)
     f = core.view.percept
     assert f is not None
     tlc = core.time_to_tolerance_s(f, f.t_s)
-    assert tlc == pytest.approx(a.defer_lateral_error_m / (u * math.sin(0.04)), rel=0.05)
+    assert tlc == pytest.approx(a.defer_lateral_error_m / (u * math.sin(dpsi)), rel=0.05)
     assert tlc < core.attention.max_glance_s(u) + a.tlc_margin_s
     assert core._defer(f, f.t_s)
     # once away, the same drift is tolerated until the margin is reached
