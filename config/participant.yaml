@@ -73,7 +73,8 @@ driver:
   # Intrinsic arm damping. The wheel evaluates it with the stiffness at 1 kHz (no delay, see
   # schemas.HumanTorque): 0.3 Nm s/rad (tuned here with a 10 Nm/rad arm) damps the wheel-arm
   # mode at sqrt(K/J) ~ 3 Hz to zeta ~0.4 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad; with the
-  # calibrated 17 Nm/rad: ~3.8 Hz, zeta ~0.3); 0.12 left it ringing (zeta 0.2); 0.6 slowed the wheel the NMPC turns so much that its servo model no longer held and the car
+  # calibrated 17 Nm/rad: ~3.8 Hz, zeta ~0.3); 0.12 left it ringing (zeta 0.2); 0.6 slowed the
+  # wheel the NMPC turns so much that its servo model no longer held and the car
   # weaved (lane error 2.4 m vs 1.0 m with the NMPC, track 2; docs/participant.md).
   arm_damping_nm_s_per_rad: 0.3
   # Muscle excitation and activation dynamics: the arm's equilibrium follows the intended angle
