@@ -6,6 +6,7 @@ pid:                       # spec section 1, "autonomy torque": PID on delta_a -
   kd_nm_s_per_rad: 0.13
   integral_limit_rad_s: 0.2       # anti-windup clamp on the error integral (project choice)
   derivative_filter_s: 0.02       # first-order filter on the derivative term (project choice)
+  integral_reset: none            # none | zero-crossing: restarts at 0 when the error changes sign
 tau_a_limit_nm: 2.5        # the G29's peak force-feedback torque; the wheel gateway clamps too
 beta_max: 2.5              # Eq. 3.4 has no upper clamp (beta reaches ~1.9); schema bound only
 # Which torque magnitude enters s2: the spec does not discuss the sign of tau_h; magnitude is the

@@ -59,6 +59,8 @@ class SteeringPid:
 
     def update(self, err: float, dt: float) -> float:
         p = self.p
+        if p.integral_reset == "zero-crossing" and err * self.integral < 0.0:
+            self.integral = 0.0
         self.integral = min(
             max(self.integral + err * dt, -p.integral_limit_rad_s), p.integral_limit_rad_s
         )

@@ -15,6 +15,7 @@ class PidParams(Params):
     kd_nm_s_per_rad: float
     integral_limit_rad_s: float = Field(gt=0)
     derivative_filter_s: float = Field(gt=0)
+    integral_reset: Literal["none", "zero-crossing"] = "none"
 
 
 class TorqueFilterParams(Params):

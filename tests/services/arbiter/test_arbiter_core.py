@@ -277,3 +277,28 @@ def test_an_arbiter_started_mid_trial_waits_for_the_resume():
     seq = _drive(core, inp, range(1000, 1100), lambda k: _wheel(False))
     assert not any(e for _, e, _ in seq)
     assert "arbiter-restarted" in seq[-1][2]
+
+
+def test_integral_reset_rule():
+    """The error integral winds while the error keeps its sign; with `zero-crossing` it restarts
+    from zero when the error changes sign (no wound-up part keeps pushing the old way), with
+    `none` it unwinds at the rate of the new error."""
+    from masc.runtime.config import load_params
+    from services.arbiter.core import SteeringPid
+    from services.arbiter.params import ArbiterParams
+
+    base = load_params("arbiter", ArbiterParams)
+    taus, integrals = {}, {}
+    for reset in ("none", "zero-crossing"):
+        pid_p = base.pid.model_copy(update={"integral_reset": reset, "integral_limit_rad_s": 5.0})
+        pid = SteeringPid(base.model_copy(update={"pid": pid_p}))
+        for _ in range(200):  # 2 s of a -0.07 rad error: a person holding the car off the plan
+            pid.update(-0.07, 0.01)
+        assert pid.integral == pytest.approx(-0.14)
+        taus[reset] = pid.update(0.02, 0.01)  # the car comes back past the plan
+        integrals[reset] = pid.integral
+    assert integrals["zero-crossing"] == pytest.approx(0.0002)
+    assert integrals["none"] == pytest.approx(-0.1398)
+    # same P and D, the integral's part apart: Ki x (0.0002 + 0.1398)
+    ki = base.pid.ki_nm_per_rad_s
+    assert taus["zero-crossing"] - taus["none"] == pytest.approx(ki * 0.14)
