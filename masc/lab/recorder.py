@@ -34,7 +34,7 @@ from masc.lab.metrics import compute_metrics
 from masc.runtime.bus import Bus, BusArgs, Received, add_bus_args, open_session
 from masc.runtime.heartbeat import Beat
 from masc.runtime.mcaplog import TrialLogWriter, trial_metadata
-from masc.runtime.shell import StopFlag, status_message
+from masc.runtime.shell import EXIT_DEADLINE_S, StopFlag, status_message
 from schemas import TOPICS, RecorderReport, TrialConfig, TrialControl, unstamped
 from world.track import load_track
 
@@ -229,7 +229,7 @@ def main(argv: list[str] | None = None) -> int:
     add_bus_args(ap)
     a = ap.parse_args(argv)
     stop = StopFlag()
-    stop.install()
+    stop.install(exit_deadline_s=EXIT_DEADLINE_S)
     bus_args = BusArgs.from_namespace(a)
     with open_session(bus_args) as session:
         bus = Bus(session, SERVICE, "", bus_args.namespace)

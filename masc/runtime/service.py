@@ -22,7 +22,7 @@ from typing import Protocol
 
 from masc.runtime.bus import Bus, BusArgs, add_bus_args, open_session
 from masc.runtime.core import Core
-from masc.runtime.shell import StopFlag, run_lockstep, serve
+from masc.runtime.shell import EXIT_DEADLINE_S, StopFlag, run_lockstep, serve
 from schemas import TrialConfig
 
 
@@ -54,7 +54,7 @@ def main(argv: list[str] | None = None) -> int:
         else None
     )
     stop = StopFlag()
-    stop.install()
+    stop.install(exit_deadline_s=EXIT_DEADLINE_S)
     build = factory(a.module)
     name = a.name or a.module.rsplit(".", 1)[-1]
     bus_args = BusArgs.from_namespace(a).or_identity(a.identity or name)

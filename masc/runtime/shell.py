@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import collections
 import contextlib
+import math
 import signal
 import threading
 import time
@@ -33,6 +34,9 @@ from schemas.system import InputStatus
 BASE_DT_S = 0.01  # lockstep/in-process tick: 100 Hz, the fastest service period
 STATUS_PERIOD_S = 1.0
 LOCKSTEP_WAIT_S = 5.0  # how long a participant waits for inputs the clock says exist
+#: a launched process ends at the latest this long after its first stop signal (StopFlag.install;
+#: longer than the launcher's own SIGKILL grace, launcher.STOP_GRACE_S)
+EXIT_DEADLINE_S = 5.0
 
 
 class StopFlag:
@@ -41,8 +45,18 @@ class StopFlag:
     def __init__(self) -> None:
         self.event = threading.Event()
 
-    def install(self) -> None:
+    def install(self, exit_deadline_s: float | None = None) -> None:
+        """``exit_deadline_s``: a process the launcher starts ends at the latest this long after
+        the first stop signal, however its shutdown goes (a kernel alarm, SIGALRM with its
+        default action: it fires even in a hung interpreter exit). The launcher SIGKILLs what
+        outlives its grace, but when the launcher itself is gone (killed with -9, the children
+        get SIGTERM from the parent-death signal) nobody else would."""
+        if exit_deadline_s is not None:
+            signal.signal(signal.SIGALRM, signal.SIG_DFL)
+
         def handler(signum: int, frame: object) -> None:
+            if exit_deadline_s is not None and not self.event.is_set():
+                signal.alarm(max(1, math.ceil(exit_deadline_s)))
             self.event.set()
 
         signal.signal(signal.SIGTERM, handler)

@@ -291,7 +291,7 @@ def _take(inbox: object, host: str, sent: dict[int, int], est: OffsetEstimator) 
 
 
 def main(argv: list[str] | None = None) -> int:
-    from masc.runtime.shell import StopFlag
+    from masc.runtime.shell import EXIT_DEADLINE_S, StopFlag
 
     ap = argparse.ArgumentParser(prog="masc-clock", description=__doc__.split("\n\n")[0])
     ap.add_argument("--trial-config", default=None, help="(unused: the clock runs for every trial)")
@@ -303,7 +303,7 @@ def main(argv: list[str] | None = None) -> int:
     host = host_name()
     reference = is_reference() if a.reference is None else a.reference
     stop = StopFlag()
-    stop.install()
+    stop.install(exit_deadline_s=EXIT_DEADLINE_S)
     identity = REFERENCE_IDENTITY if reference else FOLLOWER_PREFIX + host
     args = BusArgs.from_namespace(a).with_identity(identity)  # its certificate, under a lab PKI
     with open_session(args) as session:
