@@ -40,7 +40,8 @@ def test_follower_converges_and_reports(tmp_path):
                         clocks.setdefault(r.msg.host, []).append(r.msg)
                     elif isinstance(r.msg, ServiceStatus) and r.msg.process == "clock":
                         status.append(r.msg)
-                if len(clocks.get("eye", [])) >= 3 and "sim" in clocks:
+                done = [c for c in clocks.get("eye", []) if c.converged]
+                if len(done) >= 3 and "sim" in clocks:
                     break
                 time.sleep(0.05)
             inbox.undeclare()
@@ -50,7 +51,10 @@ def test_follower_converges_and_reports(tmp_path):
             p.wait(10)
     assert clocks["sim"][-1].reference and clocks["sim"][-1].offset_ns == 0
     eye = clocks["eye"]
-    assert all(c.converged and not c.reference for c in eye)
+    # a loaded machine can answer the first burst late: an estimate before convergence says so
+    assert not any(c.reference for c in eye) and eye[-1].converged
+    assert all(c.header.valid == c.converged for c in eye)
+    assert sum(c.converged for c in eye) >= 3
     last = eye[-1]
     assert abs(last.offset_ns) <= last.rtt_ns / 2 + 1000, "one clock: offset 0 within rtt/2"
     assert last.rtt_ns < 20_000_000 and last.exchanges >= 16
