@@ -108,6 +108,9 @@ driver:
   # grows with the square root (same damping ratio). In and out through this lag (assumed).
   evasive_stiffness_scale: 4.0
   brace_lag_s: 0.15
+  # The grip eased while the eyes are off the road (no evasive manoeuvre under way): the arm's
+  # stiffness times this, through the bracing lag (1: it does not ease; assumed).
+  off_road_stiffness_scale: 1.0
   # Start-of-trial pedal press (spec section 1: pedal pressed once to start a trial).
   pedal_press_at_s: 0.3
   pedal_hold_s: 0.3

@@ -232,7 +232,7 @@ class ParticipantCore(Core):
         theta_int = self.steering.update(
             dt, percept, self.view.percept_new, watching, theta, delay, self.view.frame_interval_s
         )
-        arm = self.arm.command(dt, theta_int, theta, rate, load, self.steering.evasive)
+        arm = self.arm.command(dt, theta_int, theta, rate, load, self.steering.evasive, on_road)
         tau = self.arm.felt_nm
         self.tau_h = tau
         d = self.p.driver

@@ -47,6 +47,7 @@ class DriverModelParams(Params):
     avoid_gain_boost: Annotated[float, Field(ge=1.0, le=10.0)]
     evasive_stiffness_scale: Annotated[float, Field(ge=1.0, le=10.0)]
     brace_lag_s: Pos
+    off_road_stiffness_scale: Annotated[float, Field(gt=0.0, le=1.0)] = 1.0
     pedal_press_at_s: NonNeg
     pedal_hold_s: NonNeg
 

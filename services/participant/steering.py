@@ -189,6 +189,7 @@ class Arm:
         self._eq: list[float] | None = None  # the arm's equilibrium through two activation lags
         self.equilibrium_rate = 0.0  # its rate (rad/s)
         self.brace = 0.0  # co-contraction of an evasive manoeuvre, 0..1
+        self.slack = 0.0  # the grip eased while the eyes are off the road, 0..1
 
     def command(
         self,
@@ -198,12 +199,18 @@ class Arm:
         rate: float,
         load: float,
         evasive: bool = False,
+        eyes_on_road: bool = True,
     ) -> ArmCommand:
         p = self.p
         # Co-contraction (bracing) during an evasive manoeuvre stiffens the arm; its damping grows
         # with the square root of the stiffness, which keeps the wheel-arm mode's damping ratio.
+        # With the eyes off the road (and no evasive manoeuvre) the grip eases by
+        # off_road_stiffness_scale (1: it does not), through the same lag.
         self.brace += (float(evasive) - self.brace) * min(1.0, dt / p.brace_lag_s)
         brace = 1.0 + (p.evasive_stiffness_scale - 1.0) * self.brace
+        slack = float(not eyes_on_road and not evasive)
+        self.slack += (slack - self.slack) * min(1.0, dt / p.brace_lag_s)
+        brace *= 1.0 + (p.off_road_stiffness_scale - 1.0) * self.slack
         k = self.k * (1.0 + p.arm_stiffness_load_gain * load) * brace
         b = p.arm_damping_nm_s_per_rad * math.sqrt(brace)
         # The intended angle changes in steps (one per percept); the arm's equilibrium follows it

@@ -415,3 +415,35 @@ def test_the_arm_braces_during_an_evasive_manoeuvre() -> None:
     for _ in range(200):
         relaxed = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
     assert relaxed.stiffness_nm_per_rad == pytest.approx(calm.stiffness_nm_per_rad, rel=1e-3)
+
+
+def test_the_grip_eases_with_the_eyes_off_the_road_only_if_set() -> None:
+    """off_road_stiffness_scale: while the eyes are off the road the arm's stiffness falls to
+    that share (damping with the square root), not during an evasive manoeuvre, and comes back
+    with the eyes; at 1 (the default) looking away changes nothing."""
+    from services.participant.steering import Arm
+
+    ind = Individual.draw(P, "default", 0)
+    default = Arm(P.driver, ind, np.random.default_rng(0))
+    base = default.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    for _ in range(200):
+        away = default.command(0.01, 0.1, 0.0, 0.0, 0.0, eyes_on_road=False)
+    assert away.stiffness_nm_per_rad == base.stiffness_nm_per_rad
+
+    d = P.driver.model_copy(update={"off_road_stiffness_scale": 0.5})
+    arm = Arm(d, ind, np.random.default_rng(0))
+    calm = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    for _ in range(200):
+        eased = arm.command(0.01, 0.1, 0.0, 0.0, 0.0, eyes_on_road=False)
+    assert eased.stiffness_nm_per_rad == pytest.approx(0.5 * calm.stiffness_nm_per_rad, rel=1e-3)
+    assert eased.damping_nm_s_per_rad == pytest.approx(
+        math.sqrt(0.5) * calm.damping_nm_s_per_rad, rel=1e-3
+    )
+    for _ in range(200):
+        evading = arm.command(0.01, 0.1, 0.0, 0.0, 0.0, evasive=True, eyes_on_road=False)
+    assert evading.stiffness_nm_per_rad == pytest.approx(
+        calm.stiffness_nm_per_rad * d.evasive_stiffness_scale, rel=1e-3
+    )
+    for _ in range(200):
+        back = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    assert back.stiffness_nm_per_rad == pytest.approx(calm.stiffness_nm_per_rad, rel=1e-3)
