@@ -87,41 +87,13 @@ class SimWheel:
 
         With `hands` the human torque is the hands' impedance law, evaluated at every internal
         step (no delay); returns the human torque of the last step."""
-        # `Hands.torque`, `accel` and `stop_torque` inlined (the same operations in the same
-        # order, so the same doubles): this loop runs ten times per 10 ms step.
-        p = self.p
         h = self.h
         th, om = self.theta, self.omega
         tau_h = float(tau_h_nm)
-        tau_ff = tau_ff_nm
-        cf, vs, b, inertia = (
-            p.coulomb_friction_nm,
-            p.coulomb_smoothing_radps,
-            p.damping_nm_s_per_rad,
-            p.inertia_kg_m2,
-        )
-        stop_rad = self.stop_rad
-        ks, ds = p.end_stop_stiffness_nm_per_rad, p.end_stop_damping_nm_s_per_rad
-        tanh = math.tanh
-        if hands is not None:
-            hk, hb, hs, hmax = (
-                hands.stiffness_nm_per_rad,
-                hands.damping_nm_s_per_rad,
-                hands.setpoint_rad,
-                hands.strength_nm,
-            )
         for _ in range(max(0, int(n_substeps))):
             if hands is not None:
-                t = tau_h_nm + hk * (hs - th) - hb * om
-                tau_h = min(max(t, -hmax), hmax)
-            net = tau_h + tau_ff - b * om - cf * tanh(om / vs)
-            pen = abs(th) - stop_rad
-            if pen <= 0.0:
-                stop = 0.0
-            else:
-                sg = 1.0 if th > 0.0 else -1.0
-                stop = -sg * max(0.0, ks * pen + ds * (om * sg))
-            om += h * ((net + stop) / inertia)
+                tau_h = hands.torque(tau_h_nm, th, om)
+            om += h * self.accel(th, om, tau_h, tau_ff_nm)
             th += h * om
         self.theta, self.omega = th, om
         return tau_h if hands is None else hands.torque(tau_h_nm, th, om)
