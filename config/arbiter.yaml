@@ -4,9 +4,16 @@ pid:                       # spec section 1, "autonomy torque": PID on delta_a -
   kp_nm_per_rad: 5.5
   ki_nm_per_rad_s: 3.0
   kd_nm_s_per_rad: 0.13
-  integral_limit_rad_s: 0.2       # anti-windup clamp on the error integral (project choice)
+  # Anti-windup clamp on the error integral (project choice): at the motor's limit, Ki x I <=
+  # tau_a_limit (2.5 / 3.0 rad s); the reset below drops what winds up. The earlier 0.2 rad s
+  # (I <= 0.6 Nm) capped the torque a person meets when holding the car beside an obstacle at
+  # about half of people's (docs/participant.md "Calibration").
+  integral_limit_rad_s: 0.833
   derivative_filter_s: 0.02       # first-order filter on the derivative term (project choice)
-  integral_reset: none            # none | zero-crossing: restarts at 0 when the error changes sign
+  # none | zero-crossing: the integral restarts at 0 when the error changes sign (a Clegg-type
+  # reset, project choice): what winds up while a person holds the car off the autonomy's path
+  # is dropped once the car comes back past it.
+  integral_reset: zero-crossing
 tau_a_limit_nm: 2.5        # the G29's peak force-feedback torque; the wheel gateway clamps too
 beta_max: 2.5              # Eq. 3.4 has no upper clamp (beta reaches ~1.9); schema bound only
 # Which torque magnitude enters s2: the spec does not discuss the sign of tau_h; magnitude is the

@@ -44,13 +44,15 @@ servo:
   # vehicle's steering actuator. second-order: delta'' = wn^2 (delta_a - delta) - 2 zeta wn delta';
   # none: the tyres see delta_a at once (the model as printed in spec section 3).
   # Measured: least-squares fit of the in-process arbiter + wheel gateway + vehicle cores, hands-off,
-  # to 120 s of NMPC-like ramps (<= 5 deg/s, levels within +-4 deg), seeds 0, 1, 2:
-  # wn 4.99 / 4.67 / 5.07 rad/s, zeta 0.506 / 0.490 / 0.532, residual 3.3-3.7 mrad rms on a
-  # 39 mrad rms signal (a first-order lag fits worse: tau 0.21 s, 4.4-4.8 mrad rms). The rest is
-  # the wheel's Coulomb friction (stick-slip of ~0.2 deg). Re-measure after changing the PID, the
-  # wheel or the steering: `.venv/bin/python -m masc.lab.servo_id`.
+  # to 120 s of NMPC-like ramps (<= 5 deg/s, levels within +-4 deg), seeds 0, 1, 2, with the PID's
+  # integral reset at zero crossings (config/arbiter.yaml): wn 5.70 / 5.59 / 5.86 rad/s, zeta
+  # 0.504 / 0.494 / 0.524, residual 2.0 mrad rms on a 37 mrad rms signal (a first-order lag fits
+  # worse: tau 0.18 s, 2.9-3.2 mrad rms). Without the reset the chain was slower (wn 4.67-5.07,
+  # residual 3.3-3.7 mrad: the integral's wind-up). The rest is the wheel's Coulomb friction
+  # (stick-slip of ~0.2 deg). Re-measure after changing the PID, the wheel or the steering:
+  # `.venv/bin/python -m masc.lab.servo_id`.
   model: second-order
-  wn_radps: 4.91
+  wn_radps: 5.72
   zeta: 0.51
 
 limits:

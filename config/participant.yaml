@@ -53,8 +53,11 @@ driver:
   # The intended wheel angle relaxes towards the felt wheel angle with this time constant: the
   # arm's set point follows a wheel it is not actively correcting (assumed; adaptation of the
   # reflexive set point, Abbink, Mulder & Boer 2012, Cogn Tech Work 14:19). Not during a lane
-  # change around an obstacle: there it holds its plan against a disagreeing autonomy.
-  intention_relax_s: 4.0
+  # change around an obstacle: there it holds its plan against a disagreeing autonomy. 6 s is
+  # calibrated (was 4 s): it sets, with the grip, the torque held against the autonomy in lane
+  # keeping (24 trials: 4 s 0.27-0.30 Nm, 6 s 0.33 Nm, 8 s 0.38 Nm with the lane error up to
+  # 0.39 m; docs/participant.md "Calibration").
+  intention_relax_s: 6.0
   # Fastest steering: emergency steering reaches hand-wheel rates of several hundred to ~1000
   # deg/s on passenger cars (Breuer 1998, SAE 980139; assumed 900 deg/s), i.e. ~1 rad/s at the
   # road wheel with a 16:1 ratio. Spreads the correction after a glance away over a few steps.
@@ -63,13 +66,17 @@ driver:
   # Arm stiffness on a hand wheel: a few Nm/rad relaxed, up to tens of Nm/rad co-contracted
   # (Pick & Cole 2006, J Biomech Eng 128:689; Pick & Cole 2008, Vehicle Syst Dyn 46:21). An active
   # grip: a softer arm lets the G29's inertia and friction lag the intention so much that the
-  # visual loop oscillates (docs/participant.md "Tuning"). 17 Nm/rad is calibrated: it sets how
-  # much torque the participant holds against the autonomy in lane keeping (people 0.36 Nm in the
-  # calibration condition; 12-24 trials: 10 Nm/rad gave 0.26 Nm, 20 Nm/rad 0.35 Nm with a lane
-  # error of 0.33 m; docs/participant.md "Calibration").
-  arm_stiffness_nm_per_rad: 17.0
+  # visual loop oscillates (docs/participant.md "Tuning"). 30 Nm/rad is calibrated (was 17): it
+  # sets how much torque the participant holds against the autonomy, in lane keeping (people
+  # 0.36 Nm in the calibration condition) and beside an obstacle (1.49 Nm); eased while the eyes
+  # are off the road (off_road_stiffness_scale below), it no longer costs lane keeping
+  # (docs/participant.md "Calibration").
+  arm_stiffness_nm_per_rad: 30.0
   # Co-contraction stiffens the arm under load and time pressure (Pick & Cole 2008): +40% at load 1.
   arm_stiffness_load_gain: 0.4
+  # Upper bound of the arm's stiffness with bracing and load (assumed; the wheel's impedance
+  # message accepts up to 200 Nm/rad): binds only for the stiffest individuals under load.
+  arm_stiffness_max_nm_per_rad: 160.0
   # Intrinsic arm damping. The wheel evaluates it with the stiffness at 1 kHz (no delay, see
   # schemas.HumanTorque): 0.3 Nm s/rad (tuned here with a 10 Nm/rad arm) damps the wheel-arm
   # mode at sqrt(K/J) ~ 3 Hz to zeta ~0.4 with the G29 rim (0.03 kg m^2, 0.1 Nm s/rad; with the
@@ -92,7 +99,10 @@ driver:
   # Obstacles come into view (and into the plan) this far ahead: 4 s at 22.5 m/s (assumed;
   # the preview driver of config/driver.yaml uses 70 m at lower speeds).
   obstacle_preview_m: 90.0
-  avoid_offset_m: 3.2                  # obstacle radius 0.6 + half width 1.1 + margin 1.5 m
+  # Obstacle radius 0.6 + half width 1.1 + margin 1.9 m. Calibrated (was a 1.5 m margin): the
+  # wider berth is held against the autonomy, whose plan passes closer (deviation under emergency
+  # 2.41 m -> 2.55 m, people 2.41 m; avoidance torque 1.09 -> 1.21 Nm; docs/participant.md).
+  avoid_offset_m: 3.6
   avoid_ramp_in_m: 60.0
   avoid_hold_after_m: 8.0
   avoid_ramp_out_m: 35.0
@@ -106,11 +116,15 @@ driver:
   # unbraced, the wheel settled between its set point and a centring autonomy's and the car
   # reached the barrel 1-2 m off the centre line at 22.5 m/s; x9 made the car weave); the damping
   # grows with the square root (same damping ratio). In and out through this lag (assumed).
-  evasive_stiffness_scale: 4.0
+  # x3 with the calibrated 30 Nm/rad arm (90 Nm/rad braced).
+  evasive_stiffness_scale: 3.0
   brace_lag_s: 0.15
   # The grip eased while the eyes are off the road (no evasive manoeuvre under way): the arm's
-  # stiffness times this, through the bracing lag (1: it does not ease; assumed).
-  off_road_stiffness_scale: 1.0
+  # stiffness times this, through the bracing lag (1: it does not ease). Calibrated at 0.5: a
+  # stiff grip holds a drifting wheel while the eyes are away; eased, the autonomy keeps the lane
+  # meanwhile (24 trials with the arm at 30 Nm/rad: lane error 0.39 -> 0.33 m; x0.25-0.4 lowered
+  # the lane-keeping torque below people's; docs/participant.md "Calibration").
+  off_road_stiffness_scale: 0.5
   # Start-of-trial pedal press (spec section 1: pedal pressed once to start a trial).
   pedal_press_at_s: 0.3
   pedal_hold_s: 0.3
@@ -150,11 +164,12 @@ attention:
   # change (calibrated; 1.5 s lost image sets whose window ended in the no-look span).
   # The lateral tolerance is the margin this 2.18 m wide truck has in a standard 3.5-3.75 m
   # lane, (3.65 - 2.18) / 2 ~ 0.75 m: participants were told to follow the centre line of a road
-  # much wider than a lane. Calibrated at 0.8 m: 1.5 m let the car drift during glances (lane-
-  # keeping error 0.38 m, people 0.28 m), 0.7 m cost image sets (docs/participant.md).
+  # much wider than a lane. Calibrated at 0.7 m: 1.5 m let the car drift during glances (lane-
+  # keeping error 0.38 m, people 0.28 m); 0.8 m with the calibrated arm gave 0.33-0.34 m
+  # (docs/participant.md).
   defer_before_lane_change_s: 1.0
   defer_lane_change_share: 0.8
-  defer_lateral_error_m: 0.8
+  defer_lateral_error_m: 0.7
   # Occlusion strategy (Godthelp, Milgram & Blaauw 1984, Hum Factors 26:257): drivers look away
   # only while the time to line crossing (TLC) leaves room for the glance, and look back with a
   # time margin left. Here the "line" is its own lateral tolerance above; a glance starts only
@@ -166,7 +181,10 @@ surveillance:
   # Time on the surveillance screen needed to judge a 2x2 image set: a few fixations of ~0.3 s
   # (Rayner 2009, Q J Exp Psychol 62:1457) per image, more at higher difficulty (smaller, less
   # contrasted threat among more clutter; Wolfe 1998 search slopes). Log-normal across sets.
-  inspect_base_s: 0.35
+  # 0.2 s base (one short fixation) is calibrated (was 0.35 s): shorter glances away kept the lane
+  # and answered more sets (24 trials: 0.35 s -> 0.2 s: lane error 0.33 -> 0.31 m, accuracy
+  # 84.6 -> 87.2 %; docs/participant.md "Calibration").
+  inspect_base_s: 0.2
   inspect_difficulty_s: 0.5
   inspect_load_gain: 0.35              # slower search under load (assumed)
   inspect_log_sd: 0.3

@@ -32,6 +32,8 @@ class DriverModelParams(Params):
     max_road_wheel_rate_radps: Pos
     arm_stiffness_nm_per_rad: Pos
     arm_stiffness_load_gain: NonNeg
+    # the wheel's impedance message (schemas.HumanTorque) accepts up to 200 Nm/rad
+    arm_stiffness_max_nm_per_rad: Annotated[float, Field(gt=0.0, le=200.0)] = 200.0
     arm_damping_nm_s_per_rad: NonNeg
     activation_lag_s: Pos
     torque_max_nm: Pos

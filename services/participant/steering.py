@@ -211,7 +211,10 @@ class Arm:
         slack = float(not eyes_on_road and not evasive)
         self.slack += (slack - self.slack) * min(1.0, dt / p.brace_lag_s)
         brace *= 1.0 + (p.off_road_stiffness_scale - 1.0) * self.slack
-        k = self.k * (1.0 + p.arm_stiffness_load_gain * load) * brace
+        k = min(
+            self.k * (1.0 + p.arm_stiffness_load_gain * load) * brace,
+            p.arm_stiffness_max_nm_per_rad,
+        )
         b = p.arm_damping_nm_s_per_rad * math.sqrt(brace)
         # The intended angle changes in steps (one per percept); the arm's equilibrium follows it
         # smoothly through the muscle's excitation and activation lags (two first-order lags).

@@ -15,9 +15,11 @@ from schemas import TrialConfig
 @pytest.fixture(scope="module")
 def halves(tmp_path_factory):
     out = tmp_path_factory.mktemp("halves")
+    # a bias below the avoidance stage's 1 m threshold: with 1 m the car can stay beyond it from
+    # the first obstacle to the end, leaving the second half without a lane-keeping sample
     cfg = TrialConfig(
         track="gen:5:600", driver="model", autonomy="geometric", speed="constant",
-        consolidation="modified", workload="known:50", bias_m=1.0, obstacles=True,
+        consolidation="modified", workload="known:50", bias_m=0.5, obstacles=True,
         obstacle_count=2, pace_schedule=["high", "low"], urgency="high", max_time_s=120.0,
     )  # fmt: skip
     res = run_inprocess(cfg, out / "t")

@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -91,10 +92,12 @@ def test_slow_display_refresh_raises_tracking_error() -> None:
             _mean_abs(
                 run_loop(_cfg(refresh_hz=hz, participant_seed=s), 40.0, 12.5).lateral_error_m[400:]
             )
-            for s in (0, 1)
+            for s in range(4)
         ]
         err[hz] = float(np.mean(e))
-    assert err[2.5] > 1.3 * err[20.0]
+    # the calibrated arm (30 Nm/rad) holds the wheel between frames: the effect differs between
+    # participants (x1.0-2.3 on these four), 1.26 on their mean; 1.5 with the 17 Nm/rad arm
+    assert err[2.5] > 1.15 * err[20.0]
 
 
 def test_faster_pace_less_road_glance_time_and_larger_pupils() -> None:
@@ -420,11 +423,12 @@ def test_the_arm_braces_during_an_evasive_manoeuvre() -> None:
 def test_the_grip_eases_with_the_eyes_off_the_road_only_if_set() -> None:
     """off_road_stiffness_scale: while the eyes are off the road the arm's stiffness falls to
     that share (damping with the square root), not during an evasive manoeuvre, and comes back
-    with the eyes; at 1 (the default) looking away changes nothing."""
+    with the eyes; at 1 looking away changes nothing."""
     from services.participant.steering import Arm
 
     ind = Individual.draw(P, "default", 0)
-    default = Arm(P.driver, ind, np.random.default_rng(0))
+    firm = P.driver.model_copy(update={"off_road_stiffness_scale": 1.0})
+    default = Arm(firm, ind, np.random.default_rng(0))
     base = default.command(0.01, 0.1, 0.0, 0.0, 0.0)
     for _ in range(200):
         away = default.command(0.01, 0.1, 0.0, 0.0, 0.0, eyes_on_road=False)
@@ -447,3 +451,28 @@ def test_the_grip_eases_with_the_eyes_off_the_road_only_if_set() -> None:
     for _ in range(200):
         back = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
     assert back.stiffness_nm_per_rad == pytest.approx(calm.stiffness_nm_per_rad, rel=1e-3)
+
+
+def test_the_arms_stiffness_stops_at_its_bound() -> None:
+    """arm_stiffness_max_nm_per_rad: the stiffest individuals, braced under full load, hand the
+    wheel at most that stiffness (the wheel's impedance message accepts up to 200 Nm/rad); below
+    the bound the stiffness is the product of its factors."""
+    from schemas.wheel import HumanTorque
+    from services.participant.steering import Arm
+
+    stiff = dataclasses.replace(Individual.draw(P, "default", 0), arm_stiffness_scale=2.0)
+    unbounded = (
+        P.driver.arm_stiffness_nm_per_rad
+        * 2.0
+        * (1.0 + P.driver.arm_stiffness_load_gain)
+        * P.driver.evasive_stiffness_scale
+    )
+    assert unbounded > HumanTorque.model_fields["arm_stiffness_nm_per_rad"].metadata[1].le
+    arm = Arm(P.driver, stiff, np.random.default_rng(0))
+    for _ in range(200):
+        braced = arm.command(0.01, 0.1, 0.0, 0.0, 1.0, evasive=True)
+    assert braced.stiffness_nm_per_rad == P.driver.arm_stiffness_max_nm_per_rad
+    calm = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    for _ in range(300):
+        calm = arm.command(0.01, 0.1, 0.0, 0.0, 0.0)
+    assert calm.stiffness_nm_per_rad == pytest.approx(P.driver.arm_stiffness_nm_per_rad * 2.0)
