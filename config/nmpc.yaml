@@ -133,6 +133,10 @@ acados:
   tol: 1.0e-3         # equality, inequality and complementarity (1e-4 stalls likewise)
   levenberg_marquardt: 0.01
   globalization: FIXED_STEP   # FIXED_STEP (full SQP steps) | MERIT_BACKTRACKING
+  # C flags of the generated solver (its CasADi functions and solver file; the template's
+  # default is -O2). -O3 keeps IEEE semantics (no -ffast-math, no -march): the same solutions
+  # bit for bit, the linearisation about a tenth faster (docs/autonomy_nmpc.md, "Backends").
+  compile_flags: "-O3"
 
 receding:             # receding-horizon executor (services/autonomy/receding.py)
   control_horizon_s: 3.0      # first 3 s of each solution kept and executed (dissertation)

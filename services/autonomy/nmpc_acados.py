@@ -284,6 +284,7 @@ class AcadosBackend:
         o.nlp_solver_tol_ineq = ap.tol
         o.nlp_solver_tol_comp = ap.tol
         o.qp_solver_iter_max = 100
+        o.ext_fun_compile_flags = ap.compile_flags
         o.print_level = 0
         ocp.code_export_directory = str(self.build_dir / "c_generated_code")
         json_file = str(self.build_dir / f"{name}.json")

@@ -143,6 +143,9 @@ class AcadosP(Params):
     tol: Pos
     levenberg_marquardt: Annotated[float, Field(ge=0.0)]
     globalization: Literal["FIXED_STEP", "MERIT_BACKTRACKING"]
+    #: C flags of the generated solver (the CFLAGS of its Makefile: the model, cost and
+    #: constraint functions and the solver file); options only, never a shell word of their own
+    compile_flags: Annotated[str, Field(pattern=r"^-[A-Za-z0-9=_.+-]+( -[A-Za-z0-9=_.+-]+)*$")]
 
 
 class ServoP(Params):

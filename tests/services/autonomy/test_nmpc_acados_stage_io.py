@@ -4,6 +4,8 @@ reference: both must give the solver the same data, hence bit-identical plans.""
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 
@@ -86,3 +88,32 @@ def test_stage_io_gives_the_plans_of_the_template_setters(cost):
         assert np.array_equal(fast.last_solve.x, ref.last_solve.x)
         assert fast.last_solve.x.shape[1] == NX
     assert loaded  # the fast path was the one taken
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _acados_available(), reason="comma-deps-acados not installed")
+def test_the_generated_functions_flags_keep_the_plans_bit_for_bit():
+    """config/nmpc.yaml compiles the generated functions with -O3 (the template: -O2): IEEE
+    semantics are kept, so a sequence of warm-started solves gives the same plans bit for bit."""
+    from services.autonomy.nmpc_model import load_nmpc_params
+
+    p = load_nmpc_params()
+    assert p.acados.compile_flags == "-O3"
+    o2 = p.model_copy(update={"acados": p.acados.model_copy(update={"compile_flags": "-O2"})})
+    tr = load_track("1", obstacles=False)
+    fast = NmpcPlanner(tr, 0.0, params=p, backend="acados", cost="exp3-5")
+    ref = NmpcPlanner(tr, 0.0, params=o2, backend="acados", cost="exp3-5")
+    assert fast.backend.build_dir != ref.backend.build_dir  # two builds, one per set of flags
+    for planner, flags in ((fast, "-O3"), (ref, "-O2")):  # the flags reach the compiler
+        make = (planner.backend.build_dir / "c_generated_code" / "Makefile").read_text()
+        assert re.search(rf"^CFLAGS = .*{flags}", make, re.M), flags
+    for k, (s, u, vmax) in enumerate(
+        [(150.0, 12.0, 22.5), (158.0, 14.0, 22.5), (171.0, 16.5, 22.5), (186.0, 17.2, 14.0)]
+    ):
+        x, y, psi, _ = tr.at(s)
+        req = PlanRequest(0.5 * k, x, y, psi - 0.02 * k, u, 0.03 * k, 0.0, 0.0, 0.01, s, vmax)
+        a, b = fast.plan(req), ref.plan(req)
+        assert a.status == b.status == "ok"
+        assert a.iterations == b.iterations and a.cost == b.cost
+        assert np.array_equal(fast.last_solve.x, ref.last_solve.x)
+        assert np.array_equal(fast.last_solve.u, ref.last_solve.u)
