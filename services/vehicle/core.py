@@ -272,20 +272,22 @@ class VehicleCore(Core):
             else:
                 self._distance += math.hypot(self._y[vm.U], self._y[vm.V]) * dt_call
 
-        y = self._y
-        x, yy, yaw = float(y[vm.X]), float(y[vm.Y]), float(y[vm.PSI])
+        # the state and outputs as Python floats at once (one call each instead of a numpy
+        # scalar per field; the same values)
+        y, out = self._y.tolist(), self._out.tolist()
+        x, yy, yaw = y[vm.X], y[vm.Y], y[vm.PSI]
         s, lat, psi_t = self.track.project(x, yy, s_hint=self._s)
         self._s = s
-        fz = [float(v) for v in self._out[vm.O_FZ0 : vm.O_FZ0 + 4]]
-        fz_min = self._out[vm.O_FZMIN0 : vm.O_FZMIN0 + 4]
+        fz = out[vm.O_FZ0 : vm.O_FZ0 + 4]
+        fz_min = out[vm.O_FZMIN0 : vm.O_FZMIN0 + 4]
         thr = p.tyre.liftoff_load_n
-        lifted = [bool(fz_min[i] <= thr) for i in range(4)] if n > 0 else [False] * 4
+        lifted = [f <= thr for f in fz_min] if n > 0 else [False] * 4
         liftoff = any(lifted)
         if (lifted[0] and lifted[2]) or (lifted[1] and lifted[3]):
             self._two_wheel_s += dt_call
         else:
             self._two_wheel_s = 0.0
-        roll = float(y[vm.PHI])
+        roll = y[vm.PHI]
         rolled = (
             abs(roll) > p.events.rollover_roll_rad
             or self._two_wheel_s >= p.events.rollover_two_wheel_lift_s
@@ -319,16 +321,16 @@ class VehicleCore(Core):
             header=schemas.unstamped(valid=not self._diverged),
             x_m=x,
             y_m=yy,
-            z_m=float(p.body.cog_height_m + y[vm.ZS]),
+            z_m=p.body.cog_height_m + y[vm.ZS],
             yaw_rad=yaw,
-            pitch_rad=float(min(max(y[vm.THETA], -lim10), lim10)),
-            roll_rad=float(min(max(roll, -lim10), lim10)),
-            u_mps=float(y[vm.U]),
-            v_mps=float(y[vm.V]),
-            r_radps=float(y[vm.R]),
-            ax_mps2=float(self._out[vm.O_AX]),
-            ay_mps2=float(self._out[vm.O_AY]),
-            road_wheel_angle_rad=float(y[vm.DELTA]),
+            pitch_rad=min(max(y[vm.THETA], -lim10), lim10),
+            roll_rad=min(max(roll, -lim10), lim10),
+            u_mps=y[vm.U],
+            v_mps=y[vm.V],
+            r_radps=y[vm.R],
+            ax_mps2=out[vm.O_AX],
+            ay_mps2=out[vm.O_AY],
+            road_wheel_angle_rad=y[vm.DELTA],
             s_m=float(s),
             lateral_error_m=float(lat),
             heading_error_rad=float(_wrap(yaw - psi_t)),

@@ -436,8 +436,8 @@ EQUIVALENT: dict[str, tuple[tuple[str, ...], ...]] = {
             "a replay steps the vehicle every 10 ms: 10 substeps, far under the cap",
         ),
         (
-            "pitch_rad=float(min(max(y[vm.THETA], -lim10), lim10)),",
-            "pitch_rad=float((max(y[vm.THETA], -lim10))),",
+            "pitch_rad=min(max(y[vm.THETA], -lim10), lim10),",
+            "pitch_rad=(max(y[vm.THETA], -lim10)),",
             "a pitch beyond 10 rad needs a diverged plant, which is frozen before it publishes",
         ),
     ),
