@@ -27,7 +27,10 @@ class Strict(BaseModel):
 
 
 class Header(Strict):
-    """Envelope carried by every message."""
+    """Envelope carried by every message. Immutable: a message gets a new one when it is
+    stamped, so the unstamped placeholders can be shared."""
+
+    model_config = ConfigDict(**STRICT, frozen=True)
 
     #: bounded so that every field fits the log's 64-bit times (a larger value is refused by the
     #: decoder instead of failing the recorder)
@@ -50,9 +53,16 @@ class Header(Strict):
     ]
 
 
+_UNSTAMPED = {
+    v: Header(t_mono_ns=0, t_sim_s=0.0, seq=0, valid=v, trial_id="", source="")
+    for v in (True, False)
+}
+
+
 #: Placeholder header for messages built by pure cores; the bus shell stamps the real one.
+#: One shared (immutable) instance per `valid`: the cores build one message per topic and tick.
 def unstamped(valid: bool = True) -> Header:
-    return Header(t_mono_ns=0, t_sim_s=0.0, seq=0, valid=valid, trial_id="", source="")
+    return _UNSTAMPED[bool(valid)]
 
 
 class Message(Strict):

@@ -3,12 +3,14 @@
 import json
 
 import pytest
+from pydantic import ValidationError
 
 from schemas import (
     MAX_PAYLOAD_BYTES,
     TOPICS,
     Rejected,
     SeqCheck,
+    VehicleState,
     WheelCommand,
     decode,
     encode,
@@ -111,3 +113,18 @@ def test_neutral_builders_fill_the_rest_and_still_validate():
         WheelState.neutral(angle_rad="0.2")  # no coercion
     with pytest.raises(ValidationError):
         WheelState.neutral(no_such_field=1.0)
+
+
+def test_unstamped_headers_are_shared_and_cannot_change():
+    """The cores' placeholder headers are one shared instance per `valid` (no new object per
+    message); a header is immutable, so sharing it is safe, and stamping gives a new one."""
+    from masc.runtime.stamp import stamp
+
+    assert unstamped() is unstamped(True) and unstamped(False) is unstamped(valid=False)
+    assert unstamped().valid and not unstamped(False).valid
+    with pytest.raises(ValidationError):
+        unstamped().trial_id = "t1"
+    v = VehicleState.model_validate({**VehicleState.zeroed_fields(), "wheel_loads_n": [0.0] * 4})
+    stamp(v, seq=3, t_sim_s=0.5, t_mono_ns=500, trial_id="t1", source="vehicle")
+    assert (v.header.seq, v.header.trial_id, v.header.source) == (3, "t1", "vehicle")
+    assert unstamped().seq == 0 and unstamped().trial_id == "" and unstamped().source == ""

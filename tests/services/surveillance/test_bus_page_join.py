@@ -20,10 +20,9 @@ from schemas import SurveillanceSet, TrialConfig, TrialControl, unstamped
 
 
 def _control(command: str, trial: str, cfg: TrialConfig | None, processes=()) -> TrialControl:
-    msg = TrialControl(header=unstamped(), command=command, config=cfg, t0_mono_ns=1,
-                       processes=list(processes))  # fmt: skip
-    msg.header.trial_id = trial
-    return msg
+    header = unstamped().model_copy(update={"trial_id": trial})
+    return TrialControl(header=header, command=command, config=cfg, t0_mono_ns=1,
+                        processes=list(processes))  # fmt: skip
 
 
 def test_a_program_joins_on_a_prepare_or_an_unseen_start():
