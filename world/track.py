@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
+from numba import njit
 
 ROAD_HALF_WIDTH_M = 10.0
 DEFAULT_LENGTH_M = 1200.0
@@ -40,10 +41,6 @@ class Track:
     y: np.ndarray = field(init=False, repr=False)
     psi: np.ndarray = field(init=False, repr=False)
     kappa: np.ndarray = field(init=False, repr=False)
-    #: the samples as Python floats, for the scalar arithmetic of `project` (the same doubles)
-    _pts: tuple[list[float], list[float], list[float], list[float]] = field(
-        init=False, repr=False, compare=False
-    )
 
     def __post_init__(self) -> None:
         total = sum(seg.length_m for seg in self.segments)
@@ -61,7 +58,6 @@ class Track:
         x = np.concatenate([[0.0], np.cumsum(np.cos(pm) * ds)])
         y = np.concatenate([[0.0], np.cumsum(np.sin(pm) * ds)])
         self.s, self.x, self.y, self.psi, self.kappa = s, x, y, psi, kappa
-        self._pts = (s.tolist(), x.tolist(), y.tolist(), psi.tolist())
 
     @property
     def length_m(self) -> float:
@@ -94,31 +90,8 @@ class Track:
         else:
             i0 = int(s_hint / DS_M)
             lo, hi = max(0, i0 - 160), min(len(self.s), i0 + 160)
-        dx = self.x[lo:hi] - x
-        dy = self.y[lo:hi] - y
-        i = lo + int(np.argmin(dx * dx + dy * dy))
-        # refine on both neighbouring segments and keep the closer foot point (Python floats:
-        # the same double arithmetic as on numpy scalars, without their per-operation cost)
-        ss, xs, ys, ps = self._pts
-        x, y = float(x), float(y)
-        best: tuple[float, float, float, float] | None = None
-        for a in (i - 1, i):
-            b = a + 1
-            if a < 0 or b >= len(ss):
-                continue
-            ex, ey = xs[b] - xs[a], ys[b] - ys[a]
-            seg2 = ex * ex + ey * ey
-            t = ((x - xs[a]) * ex + (y - ys[a]) * ey) / seg2 if seg2 > 0 else 0.0
-            t = min(max(t, 0.0), 1.0)
-            px, py = xs[a] + t * ex, ys[a] + t * ey
-            d2 = (x - px) ** 2 + (y - py) ** 2
-            if best is None or d2 < best[0]:
-                s_ = ss[a] + t * (ss[b] - ss[a])
-                psi = ps[a] + t * (ps[b] - ps[a])
-                lat = (x - px) * -math.sin(psi) + (y - py) * math.cos(psi)
-                best = (d2, s_, float(lat), psi)
-        assert best is not None
-        return best[1], best[2], best[3]
+        s_, lat, psi = _project(self.s, self.x, self.y, self.psi, float(x), float(y), lo, hi)
+        return s_, lat, psi
 
     def obstacle_xy(self) -> list[tuple[float, float]]:
         return [self.at(s)[:2] for s in self.obstacles_s]
@@ -138,6 +111,50 @@ class Track:
         return Track(
             self.name, self.segments, obstacles_s, self.obstacle_radius_m, self.half_width_m
         )
+
+
+@njit(cache=True)
+def _project(ss, xs, ys, ps, x, y, lo, hi):  # pragma: no cover - compiled (numba)
+    """`Track.project` on samples lo..hi-1: the nearest sample (the first of equals, or the
+    first NaN distance, as numpy's argmin), then the closer foot point on its two neighbouring
+    segments. Plain IEEE arithmetic (no fast-math): the doubles numpy and Python floats give."""
+    i = lo
+    best_d = math.inf
+    for k in range(lo, hi):
+        dx = xs[k] - x
+        dy = ys[k] - y
+        d = dx * dx + dy * dy
+        if d != d:
+            i = k
+            break
+        if d < best_d:
+            best_d = d
+            i = k
+    n = len(ss)
+    found = False
+    bd2 = 0.0
+    bs = 0.0
+    blat = 0.0
+    bpsi = 0.0
+    for a in (i - 1, i):
+        b = a + 1
+        if a < 0 or b >= n:
+            continue
+        ex = xs[b] - xs[a]
+        ey = ys[b] - ys[a]
+        seg2 = ex * ex + ey * ey
+        t = ((x - xs[a]) * ex + (y - ys[a]) * ey) / seg2 if seg2 > 0 else 0.0
+        t = min(max(t, 0.0), 1.0)
+        px = xs[a] + t * ex
+        py = ys[a] + t * ey
+        d2 = (x - px) * (x - px) + (y - py) * (y - py)
+        if not found or d2 < bd2:
+            found = True
+            bd2 = d2
+            bs = ss[a] + t * (ss[b] - ss[a])
+            bpsi = ps[a] + t * (ps[b] - ps[a])
+            blat = (x - px) * -math.sin(bpsi) + (y - py) * math.cos(bpsi)
+    return bs, blat, bpsi
 
 
 def generate(

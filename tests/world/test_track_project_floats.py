@@ -1,5 +1,6 @@
-"""Track.project refines on Python floats: the same doubles as the numpy-scalar arithmetic it
-replaced (the reference below), for points on, near and off the track, with and without a hint."""
+"""Track.project runs as a compiled kernel: the same doubles as the numpy arithmetic it replaced
+(the reference below), for points on, near and off the track, with and without a hint, and the
+same non-finite results for non-finite points."""
 
 from __future__ import annotations
 
@@ -51,3 +52,12 @@ def test_project_gives_the_numpy_scalar_results():
             got = tr.project(x, y, hint)
             assert got == _reference(tr, x, y, hint)
             assert all(type(v) is float for v in got)
+
+
+def test_project_keeps_the_references_non_finite_results():
+    tr = load_track("1", obstacles=False)
+    for x, y, hint in ((math.nan, 0.0, 100.0), (0.0, math.nan, None), (math.inf, 0.0, 50.0),
+                       (1e9, 1e9, None), (-5.0, -3.0, 0.0)):  # fmt: skip
+        with np.errstate(invalid="ignore"):  # the reference's numpy scalars warn on inf * 0
+            got, ref = tr.project(x, y, hint), _reference(tr, x, y, hint)
+        assert np.array_equal(got, ref, equal_nan=True), (x, y, hint, got, ref)
