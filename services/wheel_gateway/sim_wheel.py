@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba import njit
 
 from schemas import HumanTorque
 
@@ -47,12 +48,55 @@ class Hands:
         return cls(k, b, h.arm_setpoint_rad, h.strength_nm)
 
     def torque(self, tau_active_nm: float, theta: float, omega: float) -> float:
-        t = (
-            tau_active_nm
-            + self.stiffness_nm_per_rad * (self.setpoint_rad - theta)
-            - self.damping_nm_s_per_rad * omega
-        )
-        return min(max(t, -self.strength_nm), self.strength_nm)
+        return _hands_law(
+            float(tau_active_nm), float(self.stiffness_nm_per_rad),
+            float(self.damping_nm_s_per_rad), float(self.setpoint_rad), float(self.strength_nm),
+            float(theta), float(omega),
+        )  # fmt: skip
+
+
+# The wheel's laws as compiled scalar functions (numba, plain IEEE arithmetic: the doubles the
+# same expressions give in Python), shared by the methods below and by the substep loop, so each
+# law is written once.
+
+
+@njit(cache=True)
+def _hands_law(tau_active, k, b, setpoint, strength, theta, omega):  # pragma: no cover - numba
+    t = tau_active + k * (setpoint - theta) - b * omega
+    return min(max(t, -strength), strength)
+
+
+@njit(cache=True)
+def _stop_law(theta, omega, stop_rad, k_stop, b_stop):  # pragma: no cover - numba
+    pen = abs(theta) - stop_rad
+    if pen <= 0.0:
+        return 0.0
+    s = 1.0 if theta > 0.0 else -1.0
+    push = k_stop * pen + b_stop * (omega * s)
+    return -s * max(0.0, push)
+
+
+@njit(cache=True)
+def _accel_law(theta, omega, tau_h, tau_ff, prm):  # pragma: no cover - numba
+    inertia, damping, coulomb, smoothing, stop_rad, k_stop, b_stop = prm
+    friction = coulomb * math.tanh(omega / smoothing)
+    net = tau_h + tau_ff - damping * omega - friction
+    return (net + _stop_law(theta, omega, stop_rad, k_stop, b_stop)) / inertia
+
+
+@njit(cache=True)
+def _advance(th, om, n, h, tau_h_nm, tau_ff, hands, arm, prm):  # pragma: no cover - numba
+    """n semi-implicit Euler steps; `arm` = (K, B, setpoint, strength) when `hands`."""
+    k, b, setpoint, strength = arm
+    tau_h = tau_h_nm
+    for _ in range(n):
+        if hands:
+            tau_h = _hands_law(tau_h_nm, k, b, setpoint, strength, th, om)
+        om += h * _accel_law(th, om, tau_h, tau_ff, prm)
+        th += h * om
+    if hands:
+        tau_h = _hands_law(tau_h_nm, k, b, setpoint, strength, th, om)
+    return th, om, tau_h
 
 
 class SimWheel:
@@ -63,22 +107,21 @@ class SimWheel:
         self.h = 1.0 / p.internal_rate_hz
         self.stop_rad = math.radians(p.end_stop_deg)
 
+    def _prm(self) -> tuple[float, float, float, float, float, float, float]:
+        p = self.p
+        return (
+            float(p.inertia_kg_m2), float(p.damping_nm_s_per_rad), float(p.coulomb_friction_nm),
+            float(p.coulomb_smoothing_radps), float(self.stop_rad),
+            float(p.end_stop_stiffness_nm_per_rad), float(p.end_stop_damping_nm_s_per_rad),
+        )  # fmt: skip
+
     def stop_torque(self, theta: float, omega: float) -> float:
         """End-stop spring/damper, zero inside the operating range, never pulling outward."""
-        pen = abs(theta) - self.stop_rad
-        if pen <= 0.0:
-            return 0.0
-        s = 1.0 if theta > 0.0 else -1.0
-        push = self.p.end_stop_stiffness_nm_per_rad * pen + self.p.end_stop_damping_nm_s_per_rad * (
-            omega * s
-        )
-        return -s * max(0.0, push)
+        _, _, _, _, stop_rad, k_stop, b_stop = self._prm()
+        return _stop_law(float(theta), float(omega), stop_rad, k_stop, b_stop)
 
     def accel(self, theta: float, omega: float, tau_h: float, tau_ff: float) -> float:
-        p = self.p
-        friction = p.coulomb_friction_nm * math.tanh(omega / p.coulomb_smoothing_radps)
-        net = tau_h + tau_ff - p.damping_nm_s_per_rad * omega - friction
-        return (net + self.stop_torque(theta, omega)) / p.inertia_kg_m2
+        return _accel_law(float(theta), float(omega), float(tau_h), float(tau_ff), self._prm())
 
     def advance(
         self, n_substeps: int, tau_h_nm: float, tau_ff_nm: float, hands: Hands | None = None
@@ -87,16 +130,17 @@ class SimWheel:
 
         With `hands` the human torque is the hands' impedance law, evaluated at every internal
         step (no delay); returns the human torque of the last step."""
-        h = self.h
-        th, om = self.theta, self.omega
-        tau_h = float(tau_h_nm)
-        for _ in range(max(0, int(n_substeps))):
-            if hands is not None:
-                tau_h = hands.torque(tau_h_nm, th, om)
-            om += h * self.accel(th, om, tau_h, tau_ff_nm)
-            th += h * om
-        self.theta, self.omega = th, om
-        return tau_h if hands is None else hands.torque(tau_h_nm, th, om)
+        arm = (
+            (float(hands.stiffness_nm_per_rad), float(hands.damping_nm_s_per_rad),
+             float(hands.setpoint_rad), float(hands.strength_nm))
+            if hands is not None
+            else (0.0, 0.0, 0.0, 0.0)
+        )  # fmt: skip
+        self.theta, self.omega, tau_h = _advance(
+            self.theta, self.omega, max(0, int(n_substeps)), self.h, float(tau_h_nm),
+            float(tau_ff_nm), hands is not None, arm, self._prm(),
+        )  # fmt: skip
+        return tau_h
 
     def energy(self) -> float:
         """Kinetic energy plus the end-stop spring's potential energy (J)."""

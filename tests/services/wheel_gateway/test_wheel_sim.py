@@ -239,3 +239,58 @@ def test_backend_applies_the_hands_impedance_of_the_driver_message():
     assert r is not None and r.angle_rad == pytest.approx(0.3, abs=0.01)
     # the sensor reads the hands' torque, which the spring has relaxed
     assert abs(r.tau_h_nm) < 0.06
+
+
+def _reference_advance(p: SimWheelParams, th, om, n, tau_h_nm, tau_ff, hands):
+    """The module docstring's equations in plain Python floats (the form the compiled substep
+    loop replaced): hands law, end stop, friction, semi-implicit Euler."""
+    stop = math.radians(p.end_stop_deg)
+    h = 1.0 / p.internal_rate_hz
+
+    def law(th, om):
+        k, b, sp, strength = hands
+        t = tau_h_nm + k * (sp - th) - b * om
+        return min(max(t, -strength), strength)
+
+    def accel(th, om, tau_h):
+        friction = p.coulomb_friction_nm * math.tanh(om / p.coulomb_smoothing_radps)
+        net = tau_h + tau_ff - p.damping_nm_s_per_rad * om - friction
+        pen = abs(th) - stop
+        st = 0.0
+        if pen > 0.0:
+            s = 1.0 if th > 0.0 else -1.0
+            push = p.end_stop_stiffness_nm_per_rad * pen + p.end_stop_damping_nm_s_per_rad * (
+                om * s
+            )
+            st = -s * max(0.0, push)
+        return (net + st) / p.inertia_kg_m2
+
+    tau_h = tau_h_nm
+    for _ in range(n):
+        if hands:
+            tau_h = law(th, om)
+        om += h * accel(th, om, tau_h)
+        th += h * om
+    return th, om, (law(th, om) if hands else tau_h)
+
+
+def test_compiled_substeps_give_the_plain_python_doubles():
+    """The substep loop runs compiled; it must give exactly the doubles of the equations in
+    Python, inside the range and on the end stops, with and without hands."""
+    rng = np.random.default_rng(3)
+    for _ in range(100):
+        wheel = SimWheel(W, angle_rad=rng.uniform(-2.2, 2.2), rate_radps=rng.normal(0.0, 5.0))
+        for _ in range(50):
+            arm = None
+            if rng.random() < 0.7:
+                arm = (
+                    rng.uniform(0, 100),
+                    rng.uniform(0, 3),
+                    rng.uniform(-1, 1),
+                    rng.uniform(5, 50),
+                )
+            tau, ff, n = float(rng.normal(0, 5)), float(rng.normal(0, 3)), int(rng.integers(0, 15))
+            want = _reference_advance(W, wheel.theta, wheel.omega, n, tau, ff, arm)
+            got = wheel.advance(n, tau, ff, Hands(*arm) if arm else None)
+            assert (wheel.theta, wheel.omega, got) == want
+            assert all(type(v) is float for v in (wheel.theta, wheel.omega, got))
