@@ -114,7 +114,10 @@ class Track:
 
 
 @njit(cache=True)
-def _project(ss, xs, ys, ps, x, y, lo, hi):  # pragma: no cover - compiled (numba)
+def _project(  # pragma: no cover - compiled (numba)
+    ss: np.ndarray, xs: np.ndarray, ys: np.ndarray, ps: np.ndarray,
+    x: float, y: float, lo: int, hi: int,
+) -> tuple[float, float, float]:  # fmt: skip
     """`Track.project` on samples lo..hi-1: the nearest sample (the first of equals, or the
     first NaN distance, as numpy's argmin), then the closer foot point on its two neighbouring
     segments. Plain IEEE arithmetic (no fast-math): the doubles numpy and Python floats give."""
