@@ -264,7 +264,7 @@ class VehicleCore(Core):
                 self._y, self._delta_cmd, self._t_drive, self._t_brake, self._prm, n, self._dt,
                 self._out,
             )  # fmt: skip
-            if not ok or not np.all(np.isfinite(self._out)):
+            if not ok:  # the state or the outputs non-finite
                 # Diverged: freeze at the last finite state and report it as invalid.
                 self._diverged = True
                 self._y[:] = self._y_prev

@@ -230,7 +230,8 @@ def advance(y, delta_cmd, t_drive, t_brake, prm, n, dt, out):
 
     delta_cmd: commanded road-wheel angle (rad); t_drive: signed drive torque per wheel (Nm);
     t_brake: brake torque capacity per wheel (Nm, >= 0). Writes tyre loads and accelerations to
-    `out`. Returns False (and leaves `y` partly advanced) if the state became non-finite.
+    `out`. Returns False (and leaves `y` partly advanced) if the state or the outputs became
+    non-finite.
     """
     fz = np.zeros(4)
     fs = np.zeros(4)
@@ -410,7 +411,7 @@ def advance(y, delta_cmd, t_drive, t_brake, prm, n, dt, out):
         out[O_FY0 + i] = fyw[i]
     out[O_AX] = ax
     out[O_AY] = ay
-    return bool(np.all(np.isfinite(y)))
+    return bool(np.all(np.isfinite(y)) and np.all(np.isfinite(out)))
 
 
 @njit(cache=True)
