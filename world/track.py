@@ -58,6 +58,9 @@ class Track:
         x = np.concatenate([[0.0], np.cumsum(np.cos(pm) * ds)])
         y = np.concatenate([[0.0], np.cumsum(np.sin(pm) * ds)])
         self.s, self.x, self.y, self.psi, self.kappa = s, x, y, psi, kappa
+        # compiled (or loaded from the numba cache) when a track is built, not on the first
+        # projection of a running service
+        _project(s, x, y, psi, 0.0, 0.0, 0, min(2, n))
 
     @property
     def length_m(self) -> float:

@@ -84,6 +84,16 @@ def _accel_law(theta, omega, tau_h, tau_ff, prm):  # pragma: no cover - numba
     return (net + _stop_law(theta, omega, stop_rad, k_stop, b_stop)) / inertia
 
 
+def warm_up(prm: tuple[float, float, float, float, float, float, float]) -> None:
+    """Compile (or load from the numba cache) every law with the argument types it is called
+    with, when the wheel is built: not on the first 10 ms tick of a running service, where the
+    pause would be taken for a hang."""
+    _hands_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    _stop_law(0.0, 0.0, 1.0, 0.0, 0.0)
+    _accel_law(0.0, 0.0, 0.0, 0.0, prm)
+    _advance(0.0, 0.0, 1, 1e-3, 0.0, 0.0, True, (0.0, 0.0, 0.0, 1.0), prm)
+
+
 @njit(cache=True)
 def _advance(th, om, n, h, tau_h_nm, tau_ff, hands, arm, prm):  # pragma: no cover - numba
     """n semi-implicit Euler steps; `arm` = (K, B, setpoint, strength) when `hands`."""
@@ -106,6 +116,7 @@ class SimWheel:
         self.omega = float(rate_radps)
         self.h = 1.0 / p.internal_rate_hz
         self.stop_rad = math.radians(p.end_stop_deg)
+        warm_up(self._prm())
 
     def _prm(self) -> tuple[float, float, float, float, float, float, float]:
         p = self.p
