@@ -9,11 +9,11 @@ centre line, spec section 1); obstacles stand on the centre line.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
-from numba import njit
 
 ROAD_HALF_WIDTH_M = 10.0
 DEFAULT_LENGTH_M = 1200.0
@@ -41,6 +41,10 @@ class Track:
     y: np.ndarray = field(init=False, repr=False)
     psi: np.ndarray = field(init=False, repr=False)
     kappa: np.ndarray = field(init=False, repr=False)
+    #: the samples as Python floats, for the scalar arithmetic of `project` (the same doubles)
+    _pts: tuple[list[float], list[float], list[float], list[float]] = field(
+        init=False, repr=False, compare=False
+    )
 
     def __post_init__(self) -> None:
         total = sum(seg.length_m for seg in self.segments)
@@ -58,9 +62,7 @@ class Track:
         x = np.concatenate([[0.0], np.cumsum(np.cos(pm) * ds)])
         y = np.concatenate([[0.0], np.cumsum(np.sin(pm) * ds)])
         self.s, self.x, self.y, self.psi, self.kappa = s, x, y, psi, kappa
-        # compiled (or loaded from the numba cache) when a track is built, not on the first
-        # projection of a running service
-        _project(s, x, y, psi, 0.0, 0.0, 0, min(2, n))
+        self._pts = (s.tolist(), x.tolist(), y.tolist(), psi.tolist())
 
     @property
     def length_m(self) -> float:
@@ -93,8 +95,37 @@ class Track:
         else:
             i0 = int(s_hint / DS_M)
             lo, hi = max(0, i0 - 160), min(len(self.s), i0 + 160)
-        s_, lat, psi = _project(self.s, self.x, self.y, self.psi, float(x), float(y), lo, hi)
-        return s_, lat, psi
+        if _compiled is not None:
+            return _compiled(self.s, self.x, self.y, self.psi, float(x), float(y), lo, hi)
+        return self._project_py(float(x), float(y), lo, hi)
+
+    def _project_py(self, x: float, y: float, lo: int, hi: int) -> tuple[float, float, float]:
+        """`project` in numpy and Python floats (the form every process runs unless
+        `use_compiled` was called; the compiled kernel gives the same doubles)."""
+        dx = self.x[lo:hi] - x
+        dy = self.y[lo:hi] - y
+        i = lo + int(np.argmin(dx * dx + dy * dy))
+        # refine on both neighbouring segments and keep the closer foot point (Python floats:
+        # the same double arithmetic as on numpy scalars, without their per-operation cost)
+        ss, xs, ys, ps = self._pts
+        best: tuple[float, float, float, float] | None = None
+        for a in (i - 1, i):
+            b = a + 1
+            if a < 0 or b >= len(ss):
+                continue
+            ex, ey = xs[b] - xs[a], ys[b] - ys[a]
+            seg2 = ex * ex + ey * ey
+            t = ((x - xs[a]) * ex + (y - ys[a]) * ey) / seg2 if seg2 > 0 else 0.0
+            t = min(max(t, 0.0), 1.0)
+            px, py = xs[a] + t * ex, ys[a] + t * ey
+            d2 = (x - px) ** 2 + (y - py) ** 2
+            if best is None or d2 < best[0]:
+                s_ = ss[a] + t * (ss[b] - ss[a])
+                psi = ps[a] + t * (ps[b] - ps[a])
+                lat = (x - px) * -math.sin(psi) + (y - py) * math.cos(psi)
+                best = (d2, s_, float(lat), psi)
+        assert best is not None
+        return best[1], best[2], best[3]
 
     def obstacle_xy(self) -> list[tuple[float, float]]:
         return [self.at(s)[:2] for s in self.obstacles_s]
@@ -116,51 +147,26 @@ class Track:
         )
 
 
-@njit(cache=True)
-def _project(  # pragma: no cover - compiled (numba)
-    ss: np.ndarray, xs: np.ndarray, ys: np.ndarray, ps: np.ndarray,
-    x: float, y: float, lo: int, hi: int,
-) -> tuple[float, float, float]:  # fmt: skip
-    """`Track.project` on samples lo..hi-1: the nearest sample (the first of equals, or the
-    first NaN distance, as numpy's argmin), then the closer foot point on its two neighbouring
-    segments. Plain IEEE arithmetic (no fast-math): the doubles numpy and Python floats give."""
-    i = lo
-    best_d = math.inf
-    for k in range(lo, hi):
-        dx = xs[k] - x
-        dy = ys[k] - y
-        d = dx * dx + dy * dy
-        if d != d:
-            i = k
-            break
-        if d < best_d:
-            best_d = d
-            i = k
-    n = len(ss)
-    found = False
-    bd2 = 0.0
-    bs = 0.0
-    blat = 0.0
-    bpsi = 0.0
-    for a in (i - 1, i):
-        b = a + 1
-        if a < 0 or b >= n:
-            continue
-        ex = xs[b] - xs[a]
-        ey = ys[b] - ys[a]
-        seg2 = ex * ex + ey * ey
-        t = ((x - xs[a]) * ex + (y - ys[a]) * ey) / seg2 if seg2 > 0 else 0.0
-        t = min(max(t, 0.0), 1.0)
-        px = xs[a] + t * ex
-        py = ys[a] + t * ey
-        d2 = (x - px) * (x - px) + (y - py) * (y - py)
-        if not found or d2 < bd2:
-            found = True
-            bd2 = d2
-            bs = ss[a] + t * (ss[b] - ss[a])
-            bpsi = ps[a] + t * (ps[b] - ps[a])
-            blat = (x - px) * -math.sin(bpsi) + (y - py) * math.cos(bpsi)
-    return bs, blat, bpsi
+_ProjectKernel = Callable[
+    [np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float, int, int],
+    tuple[float, float, float],
+]
+_compiled: _ProjectKernel | None = None
+
+
+def use_compiled() -> None:
+    """Run `Track.project` in this process as the compiled kernel of `world.track_kernel`
+    (numba; the same doubles, NaN and inf included; about 5x faster). For in-process trials,
+    where it is a few per cent of a trial; services in real time keep the numpy form, since
+    importing numba and loading the kernel would cost each process about half a second at
+    start. Compiled, or loaded from numba's cache, here rather than on a first projection."""
+    global _compiled
+    if _compiled is None:
+        from world.track_kernel import project
+
+        z = np.zeros(2)
+        project(z, z, z, z, 0.0, 0.0, 0, 2)
+        _compiled = project
 
 
 def generate(

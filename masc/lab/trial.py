@@ -16,6 +16,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import world.track
 from masc.lab.metrics import METRIC_TOPICS, compute_metrics
 from masc.lab.processes import PROCESSES, build_cores
 from masc.runtime.bus import Bus, free_port, open_session
@@ -32,6 +33,7 @@ from schemas import (
     VehicleEvent,
     unstamped,
 )
+from services.wheel_gateway import sim_wheel
 from world.track import load_track
 
 LOGGED = tuple(k for k, s in TOPICS.items() if s.logged)
@@ -75,6 +77,15 @@ def _finish(
     return TrialResult(out, metrics, wall, sim, stopped)
 
 
+def use_compiled_kernels() -> None:
+    """The per-tick kernels of this process compiled (numba): the track projection and the
+    simulated wheel's substeps, the same doubles as their Python forms (tests compare them).
+    In-process trials run them (a few per cent of a trial each); services in real time keep the
+    Python forms, which spare each process numba's import and cache load at start."""
+    world.track.use_compiled()
+    sim_wheel.use_compiled()
+
+
 def run_inprocess(
     cfg: TrialConfig,
     out: Path,
@@ -83,6 +94,7 @@ def run_inprocess(
 ) -> TrialResult:
     """In-process trial; `cores` may be given (e.g. a participant carried across trials)."""
     out.mkdir(parents=True, exist_ok=True)
+    use_compiled_kernels()
     cores = cores if cores is not None else build_cores(cfg)
     # Everything alive now (modules, trained models, tracks, the cores) outlives the trial: out
     # of the cyclic collector's sight while it runs, a full collection scans only the trial's

@@ -21,7 +21,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numba import njit
 
 from schemas import HumanTorque
 
@@ -55,19 +54,17 @@ class Hands:
         )  # fmt: skip
 
 
-# The wheel's laws as compiled scalar functions (numba, plain IEEE arithmetic: the doubles the
-# same expressions give in Python), shared by the methods below and by the substep loop, so each
-# law is written once.
+# The wheel's laws as scalar functions, shared by the methods below and by the substep loop, so
+# each law is written once; `use_compiled` swaps them for their numba-compiled forms (plain IEEE
+# arithmetic: the same doubles).
 
 
-@njit(cache=True)
-def _hands_law(tau_active, k, b, setpoint, strength, theta, omega):  # pragma: no cover - numba
+def _hands_law(tau_active, k, b, setpoint, strength, theta, omega):
     t = tau_active + k * (setpoint - theta) - b * omega
     return min(max(t, -strength), strength)
 
 
-@njit(cache=True)
-def _stop_law(theta, omega, stop_rad, k_stop, b_stop):  # pragma: no cover - numba
+def _stop_law(theta, omega, stop_rad, k_stop, b_stop):
     pen = abs(theta) - stop_rad
     if pen <= 0.0:
         return 0.0
@@ -76,26 +73,14 @@ def _stop_law(theta, omega, stop_rad, k_stop, b_stop):  # pragma: no cover - num
     return -s * max(0.0, push)
 
 
-@njit(cache=True)
-def _accel_law(theta, omega, tau_h, tau_ff, prm):  # pragma: no cover - numba
+def _accel_law(theta, omega, tau_h, tau_ff, prm):
     inertia, damping, coulomb, smoothing, stop_rad, k_stop, b_stop = prm
     friction = coulomb * math.tanh(omega / smoothing)
     net = tau_h + tau_ff - damping * omega - friction
     return (net + _stop_law(theta, omega, stop_rad, k_stop, b_stop)) / inertia
 
 
-def warm_up(prm: tuple[float, float, float, float, float, float, float]) -> None:
-    """Compile (or load from the numba cache) every law with the argument types it is called
-    with, when the wheel is built: not on the first 10 ms tick of a running service, where the
-    pause would be taken for a hang."""
-    _hands_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
-    _stop_law(0.0, 0.0, 1.0, 0.0, 0.0)
-    _accel_law(0.0, 0.0, 0.0, 0.0, prm)
-    _advance(0.0, 0.0, 1, 1e-3, 0.0, 0.0, True, (0.0, 0.0, 0.0, 1.0), prm)
-
-
-@njit(cache=True)
-def _advance(th, om, n, h, tau_h_nm, tau_ff, hands, arm, prm):  # pragma: no cover - numba
+def _advance(th, om, n, h, tau_h_nm, tau_ff, hands, arm, prm):
     """n semi-implicit Euler steps; `arm` = (K, B, setpoint, strength) when `hands`."""
     k, b, setpoint, strength = arm
     tau_h = tau_h_nm
@@ -109,6 +94,33 @@ def _advance(th, om, n, h, tau_h_nm, tau_ff, hands, arm, prm):  # pragma: no cov
     return th, om, tau_h
 
 
+_compiled = False
+
+
+def use_compiled() -> None:
+    """Run the laws and the substep loop in this process compiled (numba; the same doubles;
+    2.0 instead of 10 us a 10 ms tick). For in-process trials; the wheel gateway in real time
+    keeps the Python form, since importing numba and loading the kernels costs a process about
+    half a second at start. Compiled, or loaded from numba's cache, here rather than on a tick
+    of a running wheel (where the pause would be taken for a hang)."""
+    global _compiled, _hands_law, _stop_law, _accel_law, _advance
+    if _compiled:
+        return
+    from numba import njit
+
+    # the callees first: numba resolves a compiled function's globals when it compiles it
+    _hands_law = njit(cache=True)(_hands_law)
+    _stop_law = njit(cache=True)(_stop_law)
+    _accel_law = njit(cache=True)(_accel_law)
+    _advance = njit(cache=True)(_advance)
+    prm = (1.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0)
+    _hands_law(0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0)
+    _stop_law(0.0, 0.0, 1.0, 0.0, 0.0)
+    _accel_law(0.0, 0.0, 0.0, 0.0, prm)
+    _advance(0.0, 0.0, 1, 1e-3, 0.0, 0.0, True, (0.0, 0.0, 0.0, 1.0), prm)
+    _compiled = True
+
+
 class SimWheel:
     def __init__(self, p: SimWheelParams, angle_rad: float = 0.0, rate_radps: float = 0.0) -> None:
         self.p = p
@@ -116,7 +128,6 @@ class SimWheel:
         self.omega = float(rate_radps)
         self.h = 1.0 / p.internal_rate_hz
         self.stop_rad = math.radians(p.end_stop_deg)
-        warm_up(self._prm())
 
     def _prm(self) -> tuple[float, float, float, float, float, float, float]:
         p = self.p

@@ -1,13 +1,15 @@
-"""Track.project runs as a compiled kernel: the same doubles as the numpy arithmetic it replaced
-(the reference below), for points on, near and off the track, with and without a hint, and the
-same non-finite results for non-finite points."""
+"""Track.project, in its numpy form and as the compiled kernel `use_compiled` switches to: the
+same doubles as the numpy arithmetic of the reference below, for points on, near and off the
+track, with and without a hint, and the same non-finite results for non-finite points."""
 
 from __future__ import annotations
 
 import math
 
 import numpy as np
+import pytest
 
+import world.track
 from world.track import DS_M, load_track
 
 
@@ -38,7 +40,17 @@ def _reference(tr, x, y, s_hint=None):
     return best[1], best[2], best[3]
 
 
-def test_project_gives_the_numpy_scalar_results():
+@pytest.fixture(params=["numpy", "compiled"])
+def form(request, monkeypatch):
+    """Each test in both forms; the compiled one only for the test (restored after it)."""
+    monkeypatch.setattr(world.track, "_compiled", None)
+    if request.param == "compiled":
+        world.track.use_compiled()
+        assert world.track._compiled is not None
+    return request.param
+
+
+def test_project_gives_the_numpy_scalar_results(form):
     rng = np.random.default_rng(0)
     for name in ("1", "4"):
         tr = load_track(name, obstacles=False)
@@ -54,7 +66,7 @@ def test_project_gives_the_numpy_scalar_results():
             assert all(type(v) is float for v in got)
 
 
-def test_project_keeps_the_references_non_finite_results():
+def test_project_keeps_the_references_non_finite_results(form):
     tr = load_track("1", obstacles=False)
     for x, y, hint in ((math.nan, 0.0, 100.0), (0.0, math.nan, None), (math.inf, 0.0, 50.0),
                        (1e9, 1e9, None), (-5.0, -3.0, 0.0)):  # fmt: skip

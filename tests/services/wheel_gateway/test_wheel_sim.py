@@ -9,6 +9,7 @@ import pytest
 
 from masc.runtime.config import load_params
 from schemas import HumanTorque, unstamped
+from services.wheel_gateway import sim_wheel
 from services.wheel_gateway.backends import SimulatedWheelBackend
 from services.wheel_gateway.params import SimWheelParams, TorqueSensorParams, WheelGatewayParams
 from services.wheel_gateway.sim_wheel import Hands, ShaftTorqueSensor, SimWheel
@@ -274,9 +275,18 @@ def _reference_advance(p: SimWheelParams, th, om, n, tau_h_nm, tau_ff, hands):
     return th, om, (law(th, om) if hands else tau_h)
 
 
-def test_compiled_substeps_give_the_plain_python_doubles():
-    """The substep loop runs compiled; it must give exactly the doubles of the equations in
-    Python, inside the range and on the end stops, with and without hands."""
+@pytest.mark.parametrize("form", ["python", "compiled"])
+def test_substeps_give_the_doubles_of_the_equations(form, monkeypatch):
+    """The substep loop, in Python and compiled (`use_compiled`, undone after the test), gives
+    exactly the doubles of the equations in Python, inside the range and on the end stops, with
+    and without hands (a reassociated sum would fail it)."""
+    for name in ("_compiled", "_hands_law", "_stop_law", "_accel_law", "_advance"):
+        monkeypatch.setattr(sim_wheel, name, getattr(sim_wheel, name))
+    if form == "compiled":
+        sim_wheel.use_compiled()
+        assert hasattr(sim_wheel._advance, "py_func")  # a numba dispatcher
+    else:
+        assert not hasattr(sim_wheel._advance, "py_func")
     rng = np.random.default_rng(3)
     for _ in range(100):
         wheel = SimWheel(W, angle_rad=rng.uniform(-2.2, 2.2), rate_radps=rng.normal(0.0, 5.0))
