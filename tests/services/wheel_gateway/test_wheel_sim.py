@@ -280,8 +280,11 @@ def test_substeps_give_the_doubles_of_the_equations(form, monkeypatch):
     """The substep loop, in Python and compiled (`use_compiled`, undone after the test), gives
     exactly the doubles of the equations in Python, inside the range and on the end stops, with
     and without hands (a reassociated sum would fail it)."""
-    for name in ("_compiled", "_hands_law", "_stop_law", "_accel_law", "_advance"):
-        monkeypatch.setattr(sim_wheel, name, getattr(sim_wheel, name))
+    # the Python forms first, whatever an earlier in-process trial of this process switched on
+    monkeypatch.setattr(sim_wheel, "_compiled", False)
+    for name in ("_hands_law", "_stop_law", "_accel_law", "_advance"):
+        f = getattr(sim_wheel, name)
+        monkeypatch.setattr(sim_wheel, name, getattr(f, "py_func", f))
     if form == "compiled":
         sim_wheel.use_compiled()
         assert hasattr(sim_wheel._advance, "py_func")  # a numba dispatcher
