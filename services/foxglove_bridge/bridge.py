@@ -96,16 +96,18 @@ def main(argv: list[str] | None = None) -> int:
     stop = StopFlag()
     stop.install()
     listener = Listener()
+    # every channel before the server: a client connecting while they were being made was
+    # advertised some the server did not know yet, and its subscriptions to them refused
+    topics = channels()
+    track_ch = SceneUpdateChannel("/scene/track")
+    vehicle_ch = SceneUpdateChannel("/scene/vehicle")
+    tf_ch = FrameTransformChannel("/tf")
     try:
         server = foxglove.start_server(name="MASC", host=host, port=port, server_listener=listener)
     except Exception as exc:  # the SDK raises its own error types for a taken port
         print(f"foxglove bridge: cannot serve ws://{host}:{port} ({exc})", file=sys.stderr)
         stop.event.wait()
         return 0
-    topics = channels()
-    track_ch = SceneUpdateChannel("/scene/track")
-    vehicle_ch = SceneUpdateChannel("/scene/vehicle")
-    tf_ch = FrameTransformChannel("/tf")
     print(f"foxglove bridge on ws://{host}:{port}", file=sys.stderr, flush=True)
     bus_args = BusArgs.from_namespace(a)
     subscribers: dict[str, int] = {}

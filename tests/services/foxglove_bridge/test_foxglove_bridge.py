@@ -9,6 +9,8 @@ import asyncio
 import json
 import math
 import struct
+import subprocess
+import sys
 import threading
 import time
 from pathlib import Path
@@ -38,7 +40,7 @@ PERIODIC = ["vehicle/state", "wheel/state", "wheel/command", "driver/torque", "a
             "system/processes", "display/status", "trial/control"]  # fmt: skip
 
 
-async def watch(url: str, seconds: float) -> tuple[dict, dict[int, list[bytes]]]:
+async def watch(url: str, seconds: float) -> tuple[dict, dict[int, list[bytes]], list[dict]]:
     import websockets
 
     async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"],
@@ -47,6 +49,7 @@ async def watch(url: str, seconds: float) -> tuple[dict, dict[int, list[bytes]]]
         got: dict[int, list[bytes]] = {}
         end = time.monotonic() + seconds
         subscribed = set()
+        statuses: list[dict] = []
         while time.monotonic() < end:
             try:
                 m = await asyncio.wait_for(ws.recv(), 0.5)
@@ -54,7 +57,9 @@ async def watch(url: str, seconds: float) -> tuple[dict, dict[int, list[bytes]]]
                 continue
             if isinstance(m, str):
                 d = json.loads(m)
-                if d["op"] == "advertise":
+                if d["op"] == "status":  # the server refusing a request (an unknown channel)
+                    statuses.append(d)
+                elif d["op"] == "advertise":
                     new = [c for c in d["channels"] if c["id"] not in subscribed]
                     for c in new:
                         channels[c["id"]] = c
@@ -64,7 +69,7 @@ async def watch(url: str, seconds: float) -> tuple[dict, dict[int, list[bytes]]]
             elif m[0] == 1:  # message data: opcode, subscription id, log time, payload
                 _, sub, _ = struct.unpack_from("<BIQ", m, 0)
                 got.setdefault(sub, []).append(m[13:])
-        return channels, got
+        return channels, got, statuses
 
 
 @pytest.mark.bus
@@ -91,7 +96,7 @@ def test_every_logged_topic_with_a_schema_that_validates_it(tmp_path):
         deadline = time.monotonic() + 60
         while True:
             try:
-                channels, got = asyncio.run(watch(url, 12.0))
+                channels, got, statuses = asyncio.run(watch(url, 12.0))
                 break
             except OSError:
                 assert time.monotonic() < deadline and not done.is_set(), "no bridge"
@@ -112,11 +117,61 @@ def test_every_logged_topic_with_a_schema_that_validates_it(tmp_path):
             decode(TOPICS[key], payload)  # and the strict codec agrees
     counts = {k: len(got.get(by_topic[k]["id"], [])) for k in LOGGED}
     missing = [k for k in PERIODIC if counts[k] == 0]
-    assert not missing, (missing, counts)
+    assert not missing, (missing, counts, statuses)
+    assert statuses == []  # the server refused no subscription
     assert counts["vehicle/state"] > 300
     for t in SCENE_TOPICS:
         assert got.get(by_topic[t]["id"]), t
     assert "r" in result
+
+
+async def first_advertise(url: str, deadline: float) -> tuple[list[str], list[dict]]:
+    """Connect the moment the port opens; the topics of the server's first advertise, and the
+    status messages that answer a subscription to all of them."""
+    import websockets
+
+    while True:
+        try:
+            ws = await websockets.connect(url, subprotocols=["foxglove.sdk.v1"], max_size=2**24)
+            break
+        except OSError:
+            assert time.monotonic() < deadline, "the bridge never served"
+            await asyncio.sleep(0.002)
+    async with ws:
+        while True:
+            d = json.loads(await asyncio.wait_for(ws.recv(), 10.0))
+            if d["op"] == "advertise":
+                break
+        subs = [{"id": c["id"], "channelId": c["id"]} for c in d["channels"]]
+        await ws.send(json.dumps({"op": "subscribe", "subscriptions": subs}))
+        statuses = []
+        end = time.monotonic() + 1.0
+        while time.monotonic() < end:
+            try:
+                m = await asyncio.wait_for(ws.recv(), 0.2)
+            except TimeoutError:
+                continue
+            if isinstance(m, str) and json.loads(m)["op"] == "status":
+                statuses.append(json.loads(m))
+        return [c["topic"] for c in d["channels"]], statuses
+
+
+@pytest.mark.bus
+def test_a_client_connecting_as_the_port_opens_finds_every_channel(router):
+    """Every channel exists before the server accepts a connection: a viewer that connects at
+    once (a test, a lab's dashboard reconnecting) is not told of channels the server does not
+    know yet and refused its subscriptions to them."""
+    port = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "services.foxglove_bridge", "--port", str(port),
+                          "--connect", router], stderr=subprocess.DEVNULL)  # fmt: skip
+    try:
+        url = f"ws://127.0.0.1:{port}"
+        topics, statuses = asyncio.run(first_advertise(url, time.monotonic() + 60))
+    finally:
+        p.terminate()
+        p.wait(10)
+    assert set(LOGGED) | set(SCENE_TOPICS) <= set(topics)
+    assert statuses == []
 
 
 def test_scene_entities():
