@@ -126,16 +126,26 @@ class SimWheel:
         self.p = p
         self.theta = float(angle_rad)
         self.omega = float(rate_radps)
+
+    @property
+    def p(self) -> SimWheelParams:
+        return self._p
+
+    @p.setter
+    def p(self, p: SimWheelParams) -> None:
+        """The parameters, and the plain floats the laws take built from them once (not on
+        every tick)."""
+        self._p = p
         self.h = 1.0 / p.internal_rate_hz
         self.stop_rad = math.radians(p.end_stop_deg)
-
-    def _prm(self) -> tuple[float, float, float, float, float, float, float]:
-        p = self.p
-        return (
+        self._params = (
             float(p.inertia_kg_m2), float(p.damping_nm_s_per_rad), float(p.coulomb_friction_nm),
             float(p.coulomb_smoothing_radps), float(self.stop_rad),
             float(p.end_stop_stiffness_nm_per_rad), float(p.end_stop_damping_nm_s_per_rad),
         )  # fmt: skip
+
+    def _prm(self) -> tuple[float, float, float, float, float, float, float]:
+        return self._params
 
     def stop_torque(self, theta: float, omega: float) -> float:
         """End-stop spring/damper, zero inside the operating range, never pulling outward."""

@@ -60,6 +60,15 @@ def test_end_stops_hold_at_90_deg_under_the_largest_torque(sign):
     assert abs(wheel.theta) <= stop + 1e-3
 
 
+def test_new_parameters_take_effect():
+    """The laws' floats are built once from the parameters, and again when they change."""
+    wheel = SimWheel(W)
+    theta = math.radians(W.end_stop_deg - 5.0)
+    assert wheel.stop_torque(theta, 0.0) == 0.0
+    wheel.p = W.model_copy(update={"end_stop_deg": W.end_stop_deg - 10.0, "internal_rate_hz": 500})
+    assert wheel.stop_torque(theta, 0.0) < 0.0 and wheel.h == 1.0 / 500
+
+
 def test_end_stop_never_pulls_outward():
     wheel = SimWheel(W)
     stop = math.radians(W.end_stop_deg)
