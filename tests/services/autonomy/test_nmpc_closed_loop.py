@@ -7,6 +7,7 @@ import pytest
 
 from services.autonomy.nmpc import NmpcPlanner
 from services.autonomy.nmpc_bench import bench_nmpc, closed_loop
+from services.autonomy.nmpc_model import load_nmpc_params
 from services.autonomy.planner import PlanRequest
 from world.track import load_track
 
@@ -61,7 +62,8 @@ def test_acados_solves_the_same_problem(cost):
     x, y, psi, _ = tr.at(150.0)
     req = PlanRequest(0.0, x, y, psi, 12.0, 0.0, 0.0, 0.0, 0.0, 150.0, 22.5)
     a = NmpcPlanner(tr, 0.0, backend="acados", cost=cost).plan(req)
-    i = NmpcPlanner(tr, 0.0, backend="ipopt", cost=cost).plan(req)
+    untimed = load_nmpc_params({"timeout_s": 60.0})  # its outcome not the machine's load
+    i = NmpcPlanner(tr, 0.0, untimed, backend="ipopt", cost=cost).plan(req)
     assert a.status == "ok" and i.status == "ok" and a.solver == "acados"
     assert a.finite()
     assert a.cost == pytest.approx(i.cost, rel=2e-3, abs=2e-3)

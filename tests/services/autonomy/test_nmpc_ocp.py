@@ -23,6 +23,12 @@ def lateral_along(X: np.ndarray, s0: float) -> np.ndarray:
     return np.array(out)
 
 
+#: the solve's wall-clock budget lifted: with it, a solve's outcome depends on the machine's
+#: load (a clamped far-off state took longer than 0.5 s under a loaded CI); the budget has its
+#: own test below
+UNTIMED = load_nmpc_params({"timeout_s": 60.0})
+
+
 def req_at(s: float, u: float, *, t: float = 0.0, limit: float = 22.5, lat: float = 0.0):
     x, y = TRACK.offset_point(s, lat)
     psi = TRACK.at(s)[2]
@@ -31,7 +37,7 @@ def req_at(s: float, u: float, *, t: float = 0.0, limit: float = 22.5, lat: floa
 
 @pytest.fixture(scope="module", params=COSTS)
 def planner(request):
-    return NmpcPlanner(TRACK, 0.0, cost=request.param, backend="ipopt")
+    return NmpcPlanner(TRACK, 0.0, UNTIMED, cost=request.param, backend="ipopt")
 
 
 def check_plan(res, limit: float):
@@ -62,7 +68,7 @@ def test_cost_variant_builds_and_solves(planner, s):
 
 
 def test_exp3_5_pushes_to_the_speed_limit():
-    pl = NmpcPlanner(TRACK, 0.0, cost="exp3-5")
+    pl = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5")
     res = pl.plan(req_at(S_STRAIGHT, 10.0, limit=12.5))
     check_plan(res, 12.5)
     assert res.speed_mps[-1] == pytest.approx(12.5, abs=0.2)
@@ -71,7 +77,7 @@ def test_exp3_5_pushes_to_the_speed_limit():
 
 
 def test_exp2_holds_constant_speed():
-    pl = NmpcPlanner(TRACK, 0.0, cost="exp2")
+    pl = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp2")
     res = pl.plan(req_at(S_STRAIGHT, 15.0))
     check_plan(res, 22.5)
     assert np.max(np.abs(res.speed_mps - 15.0)) < 0.3
@@ -79,7 +85,7 @@ def test_exp2_holds_constant_speed():
 
 def test_speed_limit_below_current_speed_brakes_within_bounds():
     p = load_nmpc_params()
-    pl = NmpcPlanner(TRACK, 0.0, cost="exp3-5")
+    pl = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5")
     res = pl.plan(req_at(S_STRAIGHT, 20.0, limit=12.5))
     assert res.status == "ok" and res.finite()
     acc = np.diff(res.speed_mps) / res.dt_s
@@ -90,7 +96,7 @@ def test_speed_limit_below_current_speed_brakes_within_bounds():
 
 
 def test_bias_shifts_the_tracked_line():
-    pl = NmpcPlanner(TRACK, 0.8, cost="exp3-5")
+    pl = NmpcPlanner(TRACK, 0.8, UNTIMED, cost="exp3-5")
     pl.plan(req_at(S_STRAIGHT, 12.0, lat=0.8))
     X = pl.predicted()["X"]
     n = int(3.0 / pl.predicted()["h"]) + 1  # the control horizon
@@ -105,8 +111,8 @@ def test_bias_shifts_the_tracked_line():
 
 def test_warm_start_lowers_iterations():
     """The same sequence of states, solved warm vs cold."""
-    warm = NmpcPlanner(TRACK, 0.0, cost="exp3-5", warm_start=True)
-    cold = NmpcPlanner(TRACK, 0.0, cost="exp3-5", warm_start=False)
+    warm = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5", warm_start=True)
+    cold = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5", warm_start=False)
     it_w, it_c = [], []
     r = warm.plan(req_at(S_CURVE, 12.0, t=0.0, limit=12.5))
     for k in range(1, 8):
@@ -130,7 +136,7 @@ def test_warm_start_lowers_iterations():
     "field", ["x_m", "u_mps", "yaw_rad", "delta_rad", "speed_max_mps", "t_s", "ax_mps2"]
 )
 def test_non_finite_request_fails_with_finite_plan(field):
-    pl = NmpcPlanner(TRACK, 0.0, cost="exp3-5")
+    pl = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5")
     base = req_at(S_STRAIGHT, 12.0).__dict__.copy()
     for bad in (math.nan, math.inf):
         base[field] = bad
@@ -150,7 +156,7 @@ def test_solver_timeout_reports_failed():
 
 
 def test_out_of_bounds_state_is_clamped_not_failed():
-    pl = NmpcPlanner(TRACK, 0.0, cost="exp3-5")
+    pl = NmpcPlanner(TRACK, 0.0, UNTIMED, cost="exp3-5")
     base = req_at(S_STRAIGHT, 12.0).__dict__.copy()
     for upd in ({"delta_rad": 0.7, "u_mps": 3.0}, {"ax_mps2": 9.0, "u_mps": 40.0}):
         res = pl.plan(PlanRequest(**{**base, **upd}))
