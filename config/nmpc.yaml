@@ -133,6 +133,13 @@ acados:
   tol: 1.0e-3         # equality, inequality and complementarity (1e-4 stalls likewise)
   levenberg_marquardt: 0.01
   globalization: FIXED_STEP   # FIXED_STEP (full SQP steps) | MERIT_BACKTRACKING
+  # The QP (docs/autonomy_nmpc.md, "Backends"): the 40 stages partially condensed into 8 blocks
+  # and HPIPM warm-started from its last iterate. Measured on two exp5 trials: HPIPM's time 2.24 s
+  # -> 0.90 s, acados' 5.36 s -> 3.69 s, the plans deterministic (the same trial three times,
+  # the same figures). null: no condensing (one block per stage).
+  qp_cond_n: 8
+  hpipm_mode: BALANCE   # BALANCE | SPEED | SPEED_ABS | ROBUST (SPEED: more failed solves here)
+  qp_warm_start: 1      # 0 cold | 1 primal | 2 primal and dual
   # C flags of the generated solver (its CasADi functions and solver file; the template's
   # default is -O2). -O3 keeps IEEE semantics (no -ffast-math, no -march): the same solutions
   # bit for bit, the linearisation about a tenth faster (docs/autonomy_nmpc.md, "Backends").

@@ -284,6 +284,10 @@ class AcadosBackend:
         o.nlp_solver_tol_ineq = ap.tol
         o.nlp_solver_tol_comp = ap.tol
         o.qp_solver_iter_max = 100
+        if ap.qp_cond_n is not None:
+            o.qp_solver_cond_N = ap.qp_cond_n
+        o.hpipm_mode = ap.hpipm_mode
+        o.qp_solver_warm_start = ap.qp_warm_start
         o.ext_fun_compile_flags = ap.compile_flags
         o.print_level = 0
         ocp.code_export_directory = str(self.build_dir / "c_generated_code")

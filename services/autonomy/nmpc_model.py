@@ -143,6 +143,11 @@ class AcadosP(Params):
     tol: Pos
     levenberg_marquardt: Annotated[float, Field(ge=0.0)]
     globalization: Literal["FIXED_STEP", "MERIT_BACKTRACKING"]
+    #: partial condensing: the QP's N stages condensed into this many blocks (None: N, none)
+    qp_cond_n: Annotated[int, Field(ge=1)] | None
+    hpipm_mode: Literal["BALANCE", "SPEED", "SPEED_ABS", "ROBUST"]
+    #: HPIPM warm start: 0 cold, 1 primal iterate, 2 primal and dual
+    qp_warm_start: Annotated[int, Field(ge=0, le=2)]
     #: C flags of the generated solver (the CFLAGS of its Makefile: the model, cost and
     #: constraint functions and the solver file); options only, never a shell word of their own
     compile_flags: Annotated[str, Field(pattern=r"^-[A-Za-z0-9=_.+-]+( -[A-Za-z0-9=_.+-]+)*$")]

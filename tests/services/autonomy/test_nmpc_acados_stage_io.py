@@ -117,3 +117,42 @@ def test_the_generated_functions_flags_keep_the_plans_bit_for_bit():
         assert a.iterations == b.iterations and a.cost == b.cost
         assert np.array_equal(fast.last_solve.x, ref.last_solve.x)
         assert np.array_equal(fast.last_solve.u, ref.last_solve.u)
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not _acados_available(), reason="comma-deps-acados not installed")
+def test_the_condensed_warm_started_qp_solves_the_same_problem_deterministically():
+    """config/nmpc.yaml condenses the QP's 40 stages into 8 blocks and warm-starts HPIPM. The
+    options reach the generated solver; two planners fed the same requests give the same plans
+    bit for bit (the plans depend on the requests only); and the uncondensed, cold QP reaches
+    the same plans within the SQP's tolerance (the same problem, solved faster)."""
+    import json
+
+    from services.autonomy.nmpc_model import load_nmpc_params
+
+    p = load_nmpc_params()
+    assert (p.acados.qp_cond_n, p.acados.qp_warm_start, p.acados.hpipm_mode) == (8, 1, "BALANCE")
+    plain = p.model_copy(
+        update={"acados": p.acados.model_copy(update={"qp_cond_n": None, "qp_warm_start": 0})}
+    )
+    tr = load_track("1", obstacles=False)
+    a = NmpcPlanner(tr, 0.0, params=p, backend="acados", cost="exp3-5")
+    b = NmpcPlanner(tr, 0.0, params=p, backend="acados", cost="exp3-5")
+    ref = NmpcPlanner(tr, 0.0, params=plain, backend="acados", cost="exp3-5")
+    for planner, cond_n, warm in ((a, 8, 1), (ref, None, 0)):  # None: the template uses N
+        (spec,) = planner.backend.build_dir.glob("masc_nmpc_*.json")
+        opts = json.loads(spec.read_text())["solver_options"]
+        assert (opts["qp_solver_cond_N"], opts["qp_solver_warm_start"]) == (cond_n, warm)
+    for k, (s, u, vmax) in enumerate(
+        [(150.0, 12.0, 22.5), (158.0, 14.0, 22.5), (171.0, 16.5, 22.5), (186.0, 17.2, 14.0)]
+    ):
+        x, y, psi, _ = tr.at(s)
+        req = PlanRequest(0.5 * k, x, y, psi - 0.02 * k, u, 0.03 * k, 0.0, 0.0, 0.01, s, vmax)
+        pa, pb, pr = a.plan(req), b.plan(req), ref.plan(req)
+        assert pa.status == pb.status == pr.status == "ok"
+        assert pa.cost == pb.cost and pa.iterations == pb.iterations
+        assert np.array_equal(a.last_solve.x, b.last_solve.x)
+        assert np.array_equal(a.last_solve.u, b.last_solve.u)
+        assert np.max(np.abs(pa.delta_a_rad - pr.delta_a_rad)) < 2e-3  # rad, about 0.1 deg
+        assert np.max(np.abs(pa.speed_mps - pr.speed_mps)) < 0.05
+        assert abs(pa.cost - pr.cost) <= 1e-3 * max(1.0, abs(pr.cost))
