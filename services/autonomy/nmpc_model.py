@@ -18,7 +18,7 @@ from typing import Annotated, Literal
 
 import casadi as ca
 import numpy as np
-from pydantic import ConfigDict, Field
+from pydantic import ConfigDict, Field, model_validator
 
 from masc.runtime.config import Params, load_params
 
@@ -187,6 +187,16 @@ class NmpcParams(Params):
     ipopt: IpoptP
     acados: AcadosP
     receding: RecedingParams
+
+    @model_validator(mode="after")
+    def _condensing_within_the_horizon(self) -> NmpcParams:
+        n, cond = self.horizon.n_intervals, self.acados.qp_cond_n
+        if cond is not None and cond > n:
+            raise ValueError(
+                f"acados.qp_cond_n {cond}: at most horizon.n_intervals ({n}) blocks "
+                "(or null for no condensing)"
+            )
+        return self
 
 
 def load_nmpc_params(overrides: dict | None = None) -> NmpcParams:

@@ -156,3 +156,16 @@ def test_the_condensed_warm_started_qp_solves_the_same_problem_deterministically
         assert np.max(np.abs(pa.delta_a_rad - pr.delta_a_rad)) < 2e-3  # rad, about 0.1 deg
         assert np.max(np.abs(pa.speed_mps - pr.speed_mps)) < 0.05
         assert abs(pa.cost - pr.cost) <= 1e-3 * max(1.0, abs(pr.cost))
+
+
+def test_a_condensing_beyond_the_horizon_is_refused_with_a_clear_error():
+    from pydantic import ValidationError
+
+    from services.autonomy.nmpc_model import load_nmpc_params
+
+    with pytest.raises(ValidationError, match=r"qp_cond_n 41: at most horizon.n_intervals \(40\)"):
+        load_nmpc_params({"acados": {"qp_cond_n": 41}})
+    with pytest.raises(ValidationError, match="qp_warm_start"):
+        load_nmpc_params({"acados": {"qp_warm_start": 3}})
+    assert load_nmpc_params({"acados": {"qp_cond_n": 40}}).acados.qp_cond_n == 40
+    assert load_nmpc_params({"acados": {"qp_cond_n": None}}).acados.qp_cond_n is None
